@@ -1,0 +1,13 @@
+"""sklearn_tpgmr: task-parameterised movement learning for scikit-learn.
+
+TP-GMR, the paper's relevance-weighted αTP-GMR (Sena, Michael and Howard, IROS 2019) and the
+mPGMM baseline, as scikit-learn estimators that take task frames through ``fit(X, frames)`` and
+``predict(frames)``.
+"""
+
+from .mixture import TPGMM
+from .regression import TPGMR
+
+__version__ = "0.1.0"
+
+__all__ = ["TPGMM", "TPGMR", "__version__"]

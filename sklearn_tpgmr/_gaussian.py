@@ -1,0 +1,171 @@
+"""Batched Gaussian algebra on stacked arrays.
+
+Every function takes arrays with arbitrary leading batch axes (queries, steps, components,
+frames) and works on the trailing vector / matrix axes, so that callers never loop in Python.
+Densities are handled in log space; products are formed by adding (scaled) precisions.
+"""
+
+import numpy as np
+from scipy.special import logsumexp
+
+_LOG_2PI = np.log(2.0 * np.pi)
+
+
+def symmetrize(S):
+    """``(S + S^T) / 2`` over the last two axes."""
+    return 0.5 * (S + np.swapaxes(S, -1, -2))
+
+
+def cholesky(S, name="covariance"):
+    """Lower Cholesky factors, with an error that says what is wrong when ``S`` is not SPD."""
+    try:
+        return np.linalg.cholesky(S)
+    except np.linalg.LinAlgError:
+        raise ValueError(
+            f"a {name} matrix is not symmetric positive definite; increase reg_covar, or check "
+            "for duplicated or constant features."
+        ) from None
+
+
+def inv_spd(S, name="covariance"):
+    """Inverse of symmetric positive-definite matrices through their Cholesky factors."""
+    L = cholesky(S, name)
+    eye = np.broadcast_to(np.eye(S.shape[-1]), S.shape)
+    L_inv = np.linalg.solve(L, eye)
+    return np.swapaxes(L_inv, -1, -2) @ L_inv
+
+
+def log_pdf(x, mean, cov):
+    """Log-density of ``N(mean, cov)`` at ``x``, broadcast over leading axes.
+
+    Parameters
+    ----------
+    x, mean : ndarray of shape (..., D)
+    cov : ndarray of shape (..., D, D)
+
+    Returns
+    -------
+    log_density : ndarray of shape (...)
+    """
+    L = cholesky(cov)
+    # Invert the factors on the covariances' own batch shape, then apply them to every point.
+    L_inv = np.linalg.solve(L, np.broadcast_to(np.eye(L.shape[-1]), L.shape))
+    z = np.einsum("...ij,...j->...i", L_inv, np.asarray(x) - mean)
+    log_det = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    return -0.5 * (mean.shape[-1] * _LOG_2PI + log_det + np.sum(z * z, axis=-1))
+
+
+def affine_transform(mean, cov, A, b):
+    """Distribution of ``A x + b`` for ``x ~ N(mean, cov)``."""
+    mean_t = np.einsum("...ij,...j->...i", A, mean) + b
+    cov_t = A @ cov @ np.swapaxes(A, -1, -2)
+    return mean_t, symmetrize(cov_t)
+
+
+def weighted_product(means, precisions, weights=None, axis=-3):
+    """Product of Gaussians with precisions scaled by weights (paper eq. 5).
+
+    ``Λ = Σ_j w_j Λ_j`` and ``μ = Λ^{-1} Σ_j w_j Λ_j μ_j``. Scaling precisions (rather than dividing
+    covariances) keeps a zero weight exact: that factor simply drops out.
+
+    Parameters
+    ----------
+    means : ndarray of shape (..., P, ..., D)
+        Means; the product runs over ``axis`` (counted on the matrices' axes).
+    precisions : ndarray of shape (..., P, ..., D, D)
+    weights : ndarray broadcastable to (..., P, ...), default=None
+        Non-negative weights; ``None`` is the plain product.
+    axis : int, default=-3
+        The product axis of ``precisions`` (``axis + 1`` of ``means``, counted from the end).
+
+    Returns
+    -------
+    mean : ndarray of shape (..., D)
+    cov : ndarray of shape (..., D, D)
+    """
+    eta = np.einsum("...ij,...j->...i", precisions, means)
+    if weights is not None:
+        w = np.asarray(weights)
+        precisions = precisions * w[..., None, None]
+        eta = eta * w[..., None]
+    lam = symmetrize(np.sum(precisions, axis=axis))
+    h = np.sum(eta, axis=axis + 1)
+    cov = inv_spd(lam, "product precision")
+    return np.einsum("...ij,...j->...i", cov, h), cov
+
+
+def condition(mean, cov, x_in, n_in=1):
+    """Gaussian of the trailing dimensions given the first ``n_in`` ones.
+
+    Parameters
+    ----------
+    mean : ndarray of shape (..., D)
+    cov : ndarray of shape (..., D, D)
+    x_in : ndarray of shape (..., n_in)
+        Values of the input dimensions.
+
+    Returns
+    -------
+    mean_out : ndarray of shape (..., D - n_in)
+    cov_out : ndarray of shape (..., D - n_in, D - n_in)
+    log_marginal : ndarray of shape (...)
+        Log-density of the input marginal at ``x_in`` (the GMR responsibilities' kernel).
+    """
+    S_ii = cov[..., :n_in, :n_in]
+    S_oi = cov[..., n_in:, :n_in]
+    S_oo = cov[..., n_in:, n_in:]
+    gain = np.swapaxes(np.linalg.solve(S_ii, np.swapaxes(S_oi, -1, -2)), -1, -2)
+    diff = x_in - mean[..., :n_in]
+    mean_out = mean[..., n_in:] + np.einsum("...ij,...j->...i", gain, diff)
+    cov_out = symmetrize(S_oo - gain @ np.swapaxes(S_oi, -1, -2))
+    return mean_out, cov_out, log_pdf(x_in, mean[..., :n_in], S_ii)
+
+
+def responsibilities(log_weights, axis=-1):
+    """Normalise log-weights into probabilities along ``axis`` (softmax, in log space)."""
+    return np.exp(log_weights - logsumexp(log_weights, axis=axis, keepdims=True))
+
+
+def mix_moments(resp, means, covs):
+    """Mean and covariance of a Gaussian mixture (law of total covariance).
+
+    Parameters
+    ----------
+    resp : ndarray of shape (..., K)
+    means : ndarray of shape (..., K, D)
+    covs : ndarray of shape (..., K, D, D) or None
+
+    Returns
+    -------
+    mean : ndarray of shape (..., D)
+    cov : ndarray of shape (..., D, D) or None
+    """
+    mean = np.einsum("...k,...kd->...d", resp, means)
+    if covs is None:
+        return mean, None
+    dev = means - mean[..., None, :]
+    cov = np.einsum("...k,...kij->...ij", resp, covs) + np.einsum(
+        "...k,...ki,...kj->...ij", resp, dev, dev
+    )
+    return mean, symmetrize(cov)
+
+
+def gmr(log_priors, means, covs, x_in, n_in=1, return_cov=True):
+    """Gaussian mixture regression: the moment-matched conditional ``p(out | in = x_in)``.
+
+    Parameters
+    ----------
+    log_priors : ndarray of shape (..., K)
+    means : ndarray of shape (..., K, D)
+    covs : ndarray of shape (..., K, D, D)
+    x_in : ndarray of shape (..., n_in)
+        Inputs, broadcast against the batch axes (one per query / step).
+
+    Returns
+    -------
+    mean : ndarray of shape (..., D - n_in)
+    cov : ndarray of shape (..., D - n_in, D - n_in) or None
+    """
+    mean_k, cov_k, log_marg = condition(means, covs, np.asarray(x_in)[..., None, :], n_in)
+    resp = responsibilities(log_priors + log_marg)
+    return mix_moments(resp, mean_k, cov_k if return_cov else None)

@@ -1,0 +1,173 @@
+"""One validation layer for demonstrations, frames, time stamps and frame weights.
+
+Every public entry point calls these before doing any work, so that a bad input fails with a
+message naming the argument, what was expected and what was found.
+"""
+
+import numbers
+
+import numpy as np
+
+# Above this condition number an orientation block cannot be inverted reliably in float64.
+MAX_FRAME_CONDITION = 1e12
+
+
+def _as_float_array(value, name):
+    if isinstance(value, (list, tuple)) and len(value) > 0:
+        shapes = {np.shape(v) for v in value}
+        if len(shapes) > 1:
+            lengths = sorted({s[0] if len(s) else 0 for s in shapes})
+            raise ValueError(
+                f"{name} is ragged: its items have shapes {sorted(shapes)[:4]} "
+                f"(lengths {lengths[:6]}). Demonstrations must share one number of steps: resample "
+                "them first with sklearn_tpgmr.preprocessing.resample_demos(demos, n_steps) or "
+                "sklearn_tpgmr.adapters.SawyerTrajectoryAdapter."
+            )
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(
+            f"{name} must be an array of numbers; found {type(value).__name__} ({exc})."
+        ) from None
+    return array
+
+
+def _check_finite(array, name):
+    if not np.all(np.isfinite(array)):
+        bad = np.argwhere(~np.isfinite(array))[0]
+        raise ValueError(
+            f"{name} must be finite; found NaN or inf ({np.count_nonzero(~np.isfinite(array))} "
+            f"values, the first at index {tuple(int(i) for i in bad)})."
+        )
+
+
+def check_demos(X, *, name="X", n_features=None, min_demos=1):
+    """Validate demonstrations of shape ``(n_demos, n_steps, n_features)``."""
+    X = _as_float_array(X, name)
+    if X.ndim != 3:
+        hint = (
+            " A single demonstration of shape (n_steps, n_features) needs a leading axis: X[None]."
+            if X.ndim == 2
+            else ""
+        )
+        raise ValueError(
+            f"{name} must be a 3-D array of shape (n_demos, n_steps, n_features); found "
+            f"{X.ndim}-D array of shape {X.shape}.{hint}"
+        )
+    if 0 in X.shape:
+        raise ValueError(f"{name} must not be empty; found shape {X.shape}.")
+    if X.shape[0] < min_demos:
+        raise ValueError(f"{name} needs at least {min_demos} demonstrations; found {X.shape[0]}.")
+    if n_features is not None and X.shape[2] != n_features:
+        raise ValueError(
+            f"{name} has {X.shape[2]} features per step, but the model was fitted with "
+            f"{n_features}."
+        )
+    _check_finite(X, name)
+    return X
+
+
+def check_frames(
+    frames, *, name="frames", n_demos=None, n_steps=None, n_features=None, n_frames=None
+):
+    """Validate homogeneous frames ``(n, P, d+1, d+1)`` or ``(n, n_steps, P, d+1, d+1)``."""
+    F = _as_float_array(frames, name)
+    if F.ndim not in (4, 5):
+        raise ValueError(
+            f"{name} must have shape (n, n_frames, d+1, d+1) or (n, n_steps, n_frames, d+1, d+1) "
+            f"(homogeneous transforms); found {F.ndim}-D array of shape {F.shape}."
+        )
+    if F.shape[-1] != F.shape[-2] or F.shape[-1] < 2:
+        raise ValueError(
+            f"{name} must end in square (d+1, d+1) homogeneous matrices; found trailing shape "
+            f"{F.shape[-2:]}."
+        )
+    if 0 in F.shape:
+        raise ValueError(f"{name} must not be empty; found shape {F.shape}.")
+    d = F.shape[-1] - 1
+    if n_features is not None and d != n_features:
+        raise ValueError(
+            f"{name} are ({d + 1}, {d + 1}) matrices, but the data has {n_features} features: "
+            f"expected ({n_features + 1}, {n_features + 1}) homogeneous transforms."
+        )
+    if n_demos is not None and F.shape[0] != n_demos:
+        raise ValueError(
+            f"{name} has {F.shape[0]} entries along axis 0, but X has {n_demos} demonstrations."
+        )
+    if n_frames is not None and F.shape[-3] != n_frames:
+        raise ValueError(
+            f"{name} has {F.shape[-3]} frames per situation, but the model has {n_frames}."
+        )
+    if F.ndim == 5 and n_steps is not None and F.shape[1] not in (1, n_steps):
+        raise ValueError(
+            f"time-varying {name} have {F.shape[1]} steps, expected {n_steps} (one per time stamp)."
+        )
+    _check_finite(F, name)
+    last_row = np.zeros(d + 1)
+    last_row[d] = 1.0
+    if not np.allclose(F[..., d, :], last_row, rtol=0.0, atol=1e-12):
+        found = F[..., d, :].reshape(-1, d + 1)
+        first = found[~np.all(np.isclose(found, last_row, rtol=0.0, atol=1e-12), axis=1)][0]
+        raise ValueError(
+            f"{name} must be homogeneous transforms whose last row is {last_row.tolist()}; found "
+            f"a last row {first.tolist()}."
+        )
+    A = F[..., :d, :d]
+    cond = np.linalg.cond(A.reshape(-1, d, d))
+    worst = float(np.max(np.where(np.isfinite(cond), cond, np.inf)))
+    if not worst < MAX_FRAME_CONDITION:
+        kind = "singular" if not np.isfinite(worst) else "ill-conditioned"
+        raise ValueError(
+            f"{name} has a {kind} orientation block A (condition number {worst:.3g}, limit "
+            f"{MAX_FRAME_CONDITION:.0e}); every frame must be an invertible affine transform."
+        )
+    return F
+
+
+def check_times(times, n_steps, *, name="times"):
+    """Validate strictly increasing, finite time stamps, one per step."""
+    t = _as_float_array(times, name)
+    if t.ndim != 1:
+        raise ValueError(f"{name} must be 1-D; found shape {t.shape}.")
+    if t.shape[0] != n_steps:
+        raise ValueError(f"{name} has {t.shape[0]} stamps, but X has {n_steps} steps.")
+    _check_finite(t, name)
+    if n_steps > 1 and not np.all(np.diff(t) > 0):
+        i = int(np.argmax(np.diff(t) <= 0))
+        raise ValueError(
+            f"{name} must be strictly increasing; found {name}[{i}] = {t[i]:g} followed by "
+            f"{t[i + 1]:g}."
+        )
+    return t
+
+
+def check_frame_weights(weights, n_frames, n_steps, *, name="frame_weights"):
+    """Validate user frame weights; return them as ``(n_steps or 1, n_frames)``."""
+    w = _as_float_array(weights, name)
+    if w.ndim == 1:
+        if w.shape[0] != n_frames:
+            raise ValueError(f"{name} must have shape ({n_frames},); found {w.shape}.")
+        w = w[None, :]
+    elif w.ndim == 2:
+        if w.shape != (n_frames, n_steps):
+            raise ValueError(
+                f"{name} must have shape ({n_frames},) or ({n_frames}, {n_steps}); found {w.shape}."
+            )
+        w = w.T
+    else:
+        raise ValueError(
+            f"{name} must have shape ({n_frames},) or ({n_frames}, {n_steps}); found {w.shape}."
+        )
+    _check_finite(w, name)
+    if np.any(w < 0):
+        raise ValueError(f"{name} must be non-negative; found minimum {w.min():g}.")
+    if np.any(w.sum(axis=1) == 0):
+        step = int(np.argmax(w.sum(axis=1) == 0))
+        raise ValueError(f"{name} are all zero at step {step}; at least one frame must count.")
+    return w
+
+
+def check_positive_int(value, name, *, minimum=1):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ValueError(f"{name} must be an int >= {minimum}; found {value!r}.")
+    return int(value)

@@ -1,0 +1,93 @@
+"""Reader for PbDlib's ``.mat`` demonstration files (``Data01.mat``, ``Data02.mat``)."""
+
+from pathlib import Path
+
+import numpy as np
+from scipy.io import loadmat
+from sklearn.utils import Bunch
+
+from ..frames import from_affine
+
+
+def _layout_error(path, what):
+    return ValueError(
+        f"{path} is not a PbDlib demonstration file ({what}); expected a struct array 's' whose "
+        "items have 'Data0' (rows t, x1, ..., xd) and 'p' (frames with fields 'A' and 'b'), as in "
+        "PbDlib's demos/data/Data01.mat or Data02.mat."
+    )
+
+
+def load_pbdlib(path):
+    """Load a PbDlib reaching data file into demonstrations, frames and time stamps.
+
+    Reads both layouts: ``Data01.mat`` (spatial ``A``, ``b``) and ``Data02.mat`` (``A``, ``b`` with
+    a leading time row, ``A[0, 0] = 1``, ``b[0] = 0``).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The ``.mat`` file.
+
+    Returns
+    -------
+    data : sklearn.utils.Bunch
+        ``X`` of shape (n_demos, n_steps, d), ``frames`` of shape (n_demos, n_frames, d+1, d+1)
+        (homogeneous, spatial), ``times`` of shape (n_steps,) as stored (0.01 ... 2.00 for PbDlib's
+        files), and ``DESCR``.
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr.datasets import load_pbdlib
+    >>> data = load_pbdlib("../shared/data/pbdlib/Data02.mat")  # doctest: +SKIP
+    >>> data.X.shape, data.frames.shape  # doctest: +SKIP
+    ((4, 200, 2), (4, 2, 3, 3))
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file.")
+    try:
+        mat = loadmat(path, squeeze_me=True, struct_as_record=False)
+    except Exception as exc:  # scipy raises several types for corrupt files
+        raise ValueError(f"{path} could not be read as a MATLAB .mat file: {exc}") from None
+    if "s" not in mat:
+        raise _layout_error(path, f"no variable 's'; found {sorted(k for k in mat if k[0] != '_')}")
+    demos = np.atleast_1d(mat["s"])
+    X, frames, times = [], [], None
+    for m, demo in enumerate(demos):
+        if not hasattr(demo, "Data0") or not hasattr(demo, "p"):
+            raise _layout_error(path, f"demonstration {m} lacks 'Data0' or 'p'")
+        data0 = np.asarray(demo.Data0, dtype=float)
+        if data0.ndim != 2 or data0.shape[0] < 2:
+            raise _layout_error(path, f"Data0 of demonstration {m} has shape {data0.shape}")
+        d = data0.shape[0] - 1
+        demo_frames = []
+        for j, p in enumerate(np.atleast_1d(demo.p)):
+            A = np.atleast_2d(np.asarray(getattr(p, "A", np.nan), dtype=float))
+            b = np.atleast_1d(np.asarray(getattr(p, "b", np.nan), dtype=float))
+            if A.shape == (d + 1, d + 1) and b.shape == (d + 1,):
+                A, b = A[1:, 1:], b[1:]  # drop the time row (Data02 layout)
+            if A.shape != (d, d) or b.shape != (d,):
+                raise _layout_error(
+                    path, f"frame {j} of demonstration {m} has A {A.shape} and b {b.shape}"
+                )
+            demo_frames.append(from_affine(A, b))
+        if times is None:
+            times = data0[0]
+        elif data0.shape[1] != times.shape[0]:
+            raise _layout_error(path, "demonstrations have different numbers of steps")
+        X.append(data0[1:].T)
+        frames.append(demo_frames)
+    try:
+        frames = np.asarray(frames)
+    except ValueError:
+        raise _layout_error(path, "demonstrations have different numbers of frames") from None
+    X = np.asarray(X)
+    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(frames))):
+        raise ValueError(f"{path} holds NaN or inf values.")
+    return Bunch(
+        X=X,
+        frames=frames,
+        times=times,
+        DESCR=f"PbDlib demonstrations from {path.name}: {X.shape[0]} demos, {X.shape[1]} steps, "
+        f"{X.shape[2]} features, {frames.shape[1]} frames.",
+    )

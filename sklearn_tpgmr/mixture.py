@@ -1,0 +1,328 @@
+"""The task-parameterised Gaussian mixture model (TP-GMM), fitted by EM over frames.
+
+The model holds ``K`` components shared across ``P`` frames: priors ``π_i`` and, per frame, a mean
+``μ_i^(j)`` and covariance ``Σ_i^(j)`` over ``[t, local x]`` (Calinon 2016; PbDlib
+``EM_tensorGMM.m``). The E-step is done in log space; the initialisation and stopping rule follow
+PbDlib so that the same data and settings give PbDlib's parameters.
+"""
+
+import numbers
+import warnings
+
+import numpy as np
+from scipy.special import logsumexp
+from sklearn.base import BaseEstimator, DensityMixin, _fit_context
+from sklearn.cluster import KMeans
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils.validation import check_is_fitted
+
+from . import _gaussian as G
+from ._validation import check_demos, check_frames, check_times
+from .frames import to_local
+
+__all__ = ["TPGMM", "fit_on_demos", "local_data"]
+
+# PbDlib runs at least this many EM iterations before testing convergence (nbMinSteps).
+_MIN_ITER = 5
+
+
+def local_data(X, frames, times):
+    """Stack ``[t, A_j^{-1}(x - b_j)]`` for every point and frame.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n_demos, n_steps, d)
+    frames : ndarray of shape (n_demos, P, d+1, d+1) or (n_demos, n_steps, P, d+1, d+1)
+    times : ndarray of shape (n_steps,)
+
+    Returns
+    -------
+    data : ndarray of shape (n_demos * n_steps, P, d + 1)
+        Time in column 0, local coordinates after it (paper eq. 2 with the time block of A = 1).
+    """
+    local = to_local(X, frames)
+    n, T, P, d = local.shape
+    t = np.broadcast_to(times[None, :, None, None], (n, T, P, 1))
+    return np.concatenate([t, local], axis=-1).reshape(n * T, P, d + 1)
+
+
+def _estimate_log_prob(data, weights, means, covariances):
+    """``log π_i + Σ_j log N(x^(j) | μ_i^(j), Σ_i^(j))`` of shape (N, K)."""
+    log_dens = G.log_pdf(data[:, None, :, :], means[None], covariances[None])  # (N, K, P)
+    return np.log(weights) + log_dens.sum(axis=-1)
+
+
+def _m_step(data, resp, reg_covar):
+    """Priors, per-frame means and regularised covariances from responsibilities (N, K)."""
+    N, P, D = data.shape
+    nk = resp.sum(axis=0) + 10 * np.finfo(float).eps
+    means = np.einsum("nk,npd->kpd", resp, data) / nk[:, None, None]
+    diff = data[None] - means[:, None]  # (K, N, P, D)
+    covariances = np.einsum("kn,knpi,knpj->kpij", resp.T, diff, diff) / nk[:, None, None, None]
+    covariances = G.symmetrize(covariances) + reg_covar * np.eye(D)
+    return nk / N, means, covariances
+
+
+def _init_time(data, n_components, reg_covar):
+    """PbDlib's time-based initialisation: K equal time bins, ``edge_i <= t < edge_{i+1}``."""
+    t = data[:, 0, 0]
+    edges = np.linspace(t.min(), t.max(), n_components + 1)
+    labels = np.searchsorted(edges, t, side="right") - 1  # the last stamp falls in bin K: no bin
+    counts = np.bincount(labels, minlength=n_components + 1)[:n_components]
+    if np.any(counts < 2):
+        raise ValueError(
+            f"init_params='time' needs at least 2 points in each of the n_components="
+            f"{n_components} time bins; found bin counts {counts.tolist()}. Use fewer components "
+            "or more time steps."
+        )
+    resp = (labels[:, None] == np.arange(n_components)).astype(float)
+    N, P, D = data.shape
+    means = np.einsum("nk,npd->kpd", resp, data) / counts[:, None, None]
+    diff = data[None] - means[:, None]
+    # Unbiased (N - 1) scatter, as MATLAB's cov().
+    covariances = np.einsum("kn,knpi,knpj->kpij", resp.T, diff, diff) / (
+        counts[:, None, None, None] - 1
+    )
+    covariances = G.symmetrize(covariances) + reg_covar * np.eye(D)
+    return counts / counts.sum(), means, covariances
+
+
+def _init_resp(data, n_components, init_params, random_state):
+    N = data.shape[0]
+    if init_params == "kmeans":
+        labels = (
+            KMeans(n_clusters=n_components, n_init=1, random_state=random_state)
+            .fit(data.reshape(N, -1))
+            .labels_
+        )
+        return (labels[:, None] == np.arange(n_components)).astype(float)
+    resp = random_state.uniform(size=(N, n_components))
+    return resp / resp.sum(axis=1, keepdims=True)
+
+
+def fit_tpgmm(
+    data, *, n_components, init_params, reg_covar, tol, max_iter, random_state, verbose=0
+):
+    """EM for a TP-GMM on local data ``(N, P, D)``; returns a dict of fitted arrays."""
+    N = data.shape[0]
+    if n_components > N:
+        raise ValueError(f"n_components={n_components} is larger than the number of points ({N}).")
+    rng = check_random_state(random_state)
+    if init_params == "time":
+        weights, means, covariances = _init_time(data, n_components, reg_covar)
+    else:
+        resp = _init_resp(data, n_components, init_params, rng)
+        weights, means, covariances = _m_step(data, resp, reg_covar)
+
+    lower_bounds = []
+    converged = False
+    for n_iter in range(1, max_iter + 1):
+        log_prob = _estimate_log_prob(data, weights, means, covariances)
+        log_norm = logsumexp(log_prob, axis=1)
+        resp = np.exp(log_prob - log_norm[:, None])
+        weights, means, covariances = _m_step(data, resp, reg_covar)
+        # PbDlib records the log-likelihood of the model before this M-step.
+        lower_bounds.append(float(np.mean(log_norm)))
+        if verbose:
+            print(f"EM iteration {n_iter}: average log-likelihood {lower_bounds[-1]:.6f}")
+        if n_iter > _MIN_ITER and lower_bounds[-1] - lower_bounds[-2] < tol:
+            converged = True
+            break
+    if not converged:
+        warnings.warn(
+            f"EM did not converge in max_iter={max_iter} iterations (last change of the average "
+            f"log-likelihood {lower_bounds[-1] - lower_bounds[-2]:.3g} >= tol={tol}). Increase "
+            "max_iter or tol.",
+            ConvergenceWarning,
+            stacklevel=3,
+        )
+    return {
+        "weights": weights,
+        "means": means,
+        "covariances": covariances,
+        "converged": converged,
+        "n_iter": n_iter,
+        "lower_bound": lower_bounds[-1],
+        "lower_bounds": np.asarray(lower_bounds),
+    }
+
+
+def resolve_times(times, n_steps):
+    """The estimator's ``times`` parameter as validated stamps (``None``: ``linspace(0, 1)``)."""
+    if times is None:
+        return np.linspace(0.0, 1.0, n_steps)
+    return check_times(times, n_steps)
+
+
+def fit_on_demos(estimator, X, frames):
+    """Validate demos and frames, run EM with the estimator's parameters, store fitted arrays.
+
+    Shared by every estimator built on a TP-GMM; returns the validated ``X``, ``frames`` and the
+    local data.
+    """
+    X = check_demos(X)
+    n_demos, n_steps, d = X.shape
+    frames = check_frames(frames, n_demos=n_demos, n_steps=n_steps, n_features=d)
+    estimator.times_ = resolve_times(estimator.times, n_steps)
+    data = local_data(X, frames, estimator.times_)
+    fitted = fit_tpgmm(
+        data,
+        n_components=estimator.n_components,
+        init_params=estimator.init_params,
+        reg_covar=estimator.reg_covar,
+        tol=estimator.tol,
+        max_iter=estimator.max_iter,
+        random_state=estimator.random_state,
+        verbose=estimator.verbose,
+    )
+    for key, value in fitted.items():
+        setattr(estimator, key + "_", value)
+    estimator.n_features_in_ = d
+    estimator.n_frames_in_ = frames.shape[-3]
+    return X, frames, data
+
+
+class TPGMM(DensityMixin, BaseEstimator):
+    """Task-parameterised Gaussian mixture model fitted by EM over frames.
+
+    Each component has one prior and, in every frame, a Gaussian over ``[t, local x]``. The
+    responsibilities multiply the frames' densities (summed in log space).
+
+    Parameters
+    ----------
+    n_components : int, default=3
+        Number of mixture components ``K``.
+    times : array-like of shape (n_steps,), default=None
+        Time stamps of the steps; ``None`` means ``np.linspace(0, 1, n_steps)``.
+    init_params : {"time", "kmeans", "random"}, default="time"
+        ``"time"``: K equal time bins (PbDlib's ``init_tensorGMM_timeBased``); ``"kmeans"``:
+        k-means on the stacked local data; ``"random"``: random responsibilities.
+    reg_covar : float, default=1e-4
+        Added to every covariance diagonal (absolute, in the units of the local data).
+    tol : float, default=1e-5
+        EM stops when the average log-likelihood improves by less than ``tol`` (after 5
+        iterations, as PbDlib).
+    max_iter : int, default=100
+        Most EM iterations.
+    random_state : int, RandomState instance or None, default=None
+        Seeds ``"kmeans"`` and ``"random"`` initialisation.
+    verbose : int, default=0
+        Print the log-likelihood at every iteration when positive.
+
+    Attributes
+    ----------
+    weights_ : ndarray of shape (n_components,)
+        Component priors.
+    means_ : ndarray of shape (n_components, n_frames, n_features + 1)
+        Per-frame means over ``[t, local x]``.
+    covariances_ : ndarray of shape (n_components, n_frames, n_features + 1, n_features + 1)
+        Per-frame covariances over ``[t, local x]``.
+    converged_ : bool
+        Whether EM met ``tol`` before ``max_iter``.
+    n_iter_ : int
+        EM iterations run.
+    lower_bound_ : float
+        Average log-likelihood of the last E-step.
+    lower_bounds_ : ndarray of shape (n_iter_,)
+        Average log-likelihood of every E-step.
+    n_features_in_ : int
+        Spatial features ``d`` of the demonstrations.
+    n_frames_in_ : int
+        Frames ``P`` per demonstration.
+    times_ : ndarray of shape (n_steps,)
+        Time stamps used.
+
+    See Also
+    --------
+    TPGMR : regression on this model.
+
+    References
+    ----------
+    S. Calinon, "A tutorial on task-parameterized movement learning and retrieval",
+    Intelligent Service Robotics, 2016.
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr import TPGMM
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> data = make_reaching(random_state=0)
+    >>> gmm = TPGMM(n_components=3).fit(data.X, data.frames)
+    >>> gmm.means_.shape
+    (3, 2, 3)
+    """
+
+    _parameter_constraints: dict = {
+        "n_components": [Interval(numbers.Integral, 1, None, closed="left")],
+        "times": ["array-like", None],
+        "init_params": [StrOptions({"time", "kmeans", "random"})],
+        "reg_covar": [Interval(numbers.Real, 0.0, None, closed="left")],
+        "tol": [Interval(numbers.Real, None, None, closed="neither")],
+        "max_iter": [Interval(numbers.Integral, _MIN_ITER + 1, None, closed="left")],
+        "random_state": ["random_state"],
+        "verbose": ["verbose"],
+    }
+
+    def __init__(
+        self,
+        n_components=3,
+        *,
+        times=None,
+        init_params="time",
+        reg_covar=1e-4,
+        tol=1e-5,
+        max_iter=100,
+        random_state=None,
+        verbose=0,
+    ):
+        self.n_components = n_components
+        self.times = times
+        self.init_params = init_params
+        self.reg_covar = reg_covar
+        self.tol = tol
+        self.max_iter = max_iter
+        self.random_state = random_state
+        self.verbose = verbose
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, frames):
+        """Fit the mixture to demonstrations seen from their frames.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_demos, n_steps, n_features)
+            Demonstrations (spatial state only; time comes from ``times``).
+        frames : array-like of shape (n_demos, n_frames, n_features + 1, n_features + 1)
+            Homogeneous task frames, or ``(n_demos, n_steps, n_frames, ...)`` when they move.
+
+        Returns
+        -------
+        self : TPGMM
+        """
+        fit_on_demos(self, X, frames)
+        return self
+
+    def score_samples(self, X, frames):
+        """Log-likelihood of every step of every demonstration, ``(n_demos, n_steps)``."""
+        check_is_fitted(self)
+        X = check_demos(X, n_features=self.n_features_in_)
+        frames = check_frames(
+            frames,
+            n_demos=X.shape[0],
+            n_steps=X.shape[1],
+            n_features=self.n_features_in_,
+            n_frames=self.n_frames_in_,
+        )
+        times = self.times_ if X.shape[1] == self.times_.shape[0] else None
+        if times is None:
+            raise ValueError(
+                f"X has {X.shape[1]} steps, but the model was fitted on {self.times_.shape[0]}."
+            )
+        data = local_data(X, frames, times)
+        log_prob = _estimate_log_prob(data, self.weights_, self.means_, self.covariances_)
+        return logsumexp(log_prob, axis=1).reshape(X.shape[:2])
+
+    def score(self, X, frames):
+        """Average log-likelihood per point."""
+        return float(np.mean(self.score_samples(X, frames)))
