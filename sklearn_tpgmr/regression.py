@@ -210,32 +210,45 @@ class TPGMR(RegressorMixin, BaseEstimator):
         """Per-step frame precision scales ``(n_steps or 1, n_frames)``; None = plain product."""
         return None
 
-    def _reproduce(self, frames, times, weights, return_cov):
-        """Means ``(Q, T, d)`` (and covariances) for validated frames ``(Q, S, P, d+1, d+1)``."""
+    def _move(self, frames, times):
+        """Frames' precisions and information vectors of the moved local models.
+
+        The part of the reproduction that does not depend on frame weights: for ``"product"``
+        the components in each new frame, ``(Q, S, K, P, D, D)``; for ``"gmr"`` each frame's GMR
+        output at every step, ``(Q, T, P, d, d)``. ``frames`` are validated, ``(Q, [S,] P, ...)``.
+        """
         if frames.ndim == 4:
             frames = frames[:, None]
         if self.fusion == "product":
             A_inv, b = _with_time(frames)  # (Q, S, P, D, D), (Q, S, P, D)
             # Components on axis 2, frames on axis 3: (Q, S, K, P, ...).
-            lam, eta = _move_precisions(
+            return _move_precisions(
                 A_inv[:, :, None], b[:, :, None], self._precisions_, self.means_
-            )
-            w = None if weights is None else weights[:, None, :]  # (S_w, 1, P)
-            mean_k, cov_k = _fuse(lam, eta, w)  # (Q, S, K, D)
-            return G.gmr(
-                self._log_weights_, mean_k, cov_k, times[None, :, None], return_cov=return_cov
             )
         if times is self.times_:
             frame_mean, frame_prec = self._frame_gmr_
         else:
             frame_mean, frame_prec = self._frame_gmr(times)
-        A, b = split(frames)  # (Q, S, P, d, d)
-        A_inv = np.linalg.inv(A)
-        lam, eta = _move_precisions(
-            A_inv, b, np.swapaxes(frame_prec, 0, 1), np.swapaxes(frame_mean, 0, 1)
-        )  # (Q, T, P, ...)
+        A, b = split(frames)
+        return _move_precisions(
+            np.linalg.inv(A), b, np.swapaxes(frame_prec, 0, 1), np.swapaxes(frame_mean, 0, 1)
+        )
+
+    def _fuse_moved(self, moved, times, weights, return_cov):
+        """Weighted product over frames of moved models, then (``"product"``) GMR on time."""
+        lam, eta = moved
+        if self.fusion == "product":
+            w = None if weights is None else weights[:, None, :]  # (S_w, 1, P)
+            mean_k, cov_k = _fuse(lam, eta, w)  # (Q, S, K, D)
+            return G.gmr(
+                self._log_weights_, mean_k, cov_k, times[None, :, None], return_cov=return_cov
+            )
         mean, cov = _fuse(lam, eta, weights)
         return mean, (cov if return_cov else None)
+
+    def _reproduce(self, frames, times, weights, return_cov):
+        """Means ``(Q, T, d)`` (and covariances) for validated frames."""
+        return self._fuse_moved(self._move(frames, times), times, weights, return_cov)
 
     def predict(self, frames, *, times=None, return_cov=False, frame_weights=None):
         """Reproduce one trajectory per situation given by new frames.
