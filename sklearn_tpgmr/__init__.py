@@ -6,8 +6,9 @@ mPGMM baseline, as scikit-learn estimators that take task frames through ``fit(X
 """
 
 from .mixture import TPGMM
-from .regression import TPGMR
+from .pgmm import MPGMM
+from .regression import AlphaTPGMR, TPGMR
 
 __version__ = "0.1.0"
 
-__all__ = ["TPGMM", "TPGMR", "__version__"]
+__all__ = ["AlphaTPGMR", "MPGMM", "TPGMM", "TPGMR", "__version__"]

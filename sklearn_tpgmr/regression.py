@@ -10,9 +10,12 @@ Two fusion orders are offered (see the user guide):
 Both accept per-step frame weights, applied by scaling precisions (paper eq. 5).
 """
 
+import numbers
+
 import numpy as np
+from scipy.optimize import minimize_scalar
 from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
-from sklearn.utils._param_validation import StrOptions
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
@@ -20,8 +23,14 @@ from ._validation import check_demos, check_frame_weights, check_frames, check_t
 from .frames import split
 from .metrics import trajectory_rmse
 from .mixture import TPGMM, fit_on_demos
+from .relevance import (
+    frame_relevance_weights,
+    log_relevance,
+    relevance_covariances,
+    weighted_trajectory_cost,
+)
 
-__all__ = ["TPGMR"]
+__all__ = ["TPGMR", "AlphaTPGMR"]
 
 
 def _with_time(frames):
@@ -315,3 +324,251 @@ class TPGMR(RegressorMixin, BaseEstimator):
         tags.input_tags.three_d_array = True
         tags.target_tags.required = True
         return tags
+
+
+class AlphaTPGMR(TPGMR):
+    """Relevance-weighted TP-GMR (αTP-GMR; Sena, Michael and Howard, IROS 2019).
+
+    TP-GMR whose frames are weighted, at every step, by how consistently the demonstrations
+    behave in them: a Gaussian is fitted to the demonstrations' local coordinates at each step
+    and frame (eq. 6), and the weights ``α_{n,j} ∝ m(Σ̃_n^(j))^γ`` (eq. 7) scale the frames'
+    precisions in the product (eq. 5). γ is a hyper-parameter: set it, tune it with
+    :class:`~sklearn.model_selection.GridSearchCV` or
+    :class:`~sklearn_tpgmr.model_selection.GoldenSectionSearchCV`, or let ``gamma="auto"`` run
+    the paper's bounded golden-section search on the reproduction cost of eq. (8)-(10).
+
+    The weights (which sum to 1 over the ``P`` frames) enter the product as precision scales
+    ``P · α``, so that uniform relevance (``γ = 0``) is exactly TP-GMR in both fusion orders.
+
+    Parameters
+    ----------
+    n_components : int, default=3
+        Number of mixture components ``K``.
+    gamma : float or "auto", default="auto"
+        Exponent of the relevance measure. With the formula as written, ``γ < 0`` favours the
+        frame whose demonstrations vary least and ``γ = 0`` gives uniform weights; ``"auto"``
+        tunes it within ``gamma_bounds`` on the training demonstrations.
+    gamma_bounds : tuple of float, default=(-125.0, 0.0)
+        Search interval for ``gamma="auto"`` (the authors' interval).
+    relevance : {"det", "norm"}, default="det"
+        Measure ``m`` of a relevance covariance: determinant (paper) or spectral norm (the
+        authors' code).
+    relevance_reg : float, default=1e-2
+        Added to the diagonal of each per-step relevance covariance (maximum-likelihood estimate).
+    smoothing_window : int, default=11
+        Odd length, in steps, of the centred moving average applied to α (the paper's smoothing
+        step); 1 turns it off. It must not exceed the number of steps.
+    cost_weighting : {"covariance", "precision", "none"}, default="covariance"
+        Step weights of the γ cost (see :func:`~sklearn_tpgmr.relevance.weighted_trajectory_cost`).
+    normalize_cost : bool, default=True
+        Normalise the cost's step weights per demonstration as eq. (10); ``False`` uses the raw
+        norms like the authors' released code.
+    xatol : float, default=1e-4
+        Absolute tolerance on γ of the golden-section search (MATLAB ``fminbnd``'s default).
+    times : array-like of shape (n_steps,), default=None
+        Time stamps of the demonstrations' steps; ``None`` means ``np.linspace(0, 1, n_steps)``.
+    fusion : {"product", "gmr"}, default="product"
+        Order of the reproduction (see :class:`TPGMR`).
+    init_params : {"time", "kmeans", "random"}, default="time"
+        EM initialisation.
+    reg_covar : float, default=1e-4
+        EM covariance regularisation (see :class:`TPGMR`).
+    tol : float, default=1e-5
+        EM convergence threshold.
+    max_iter : int, default=100
+        Most EM iterations.
+    random_state : int, RandomState instance or None, default=None
+        Seeds ``"kmeans"`` and ``"random"`` initialisation.
+    verbose : int, default=0
+        Progress messages when positive.
+
+    Attributes
+    ----------
+    weights_ : ndarray of shape (n_components,)
+        Component priors.
+    means_ : ndarray of shape (n_components, n_frames, n_features + 1)
+        Per-frame component means over ``[t, local x]``.
+    covariances_ : ndarray of shape (n_components, n_frames, n_features + 1, n_features + 1)
+        Per-frame component covariances over ``[t, local x]``.
+    converged_ : bool
+        Whether EM met ``tol`` before ``max_iter``.
+    n_iter_ : int
+        EM iterations run.
+    lower_bound_ : float
+        Average log-likelihood of the last E-step.
+    lower_bounds_ : ndarray of shape (n_iter_,)
+        Average log-likelihood of every E-step.
+    n_features_in_ : int
+        Spatial features ``d`` of the demonstrations.
+    n_frames_in_ : int
+        Frames ``P`` per demonstration.
+    times_ : ndarray of shape (n_steps,)
+        Time stamps used.
+    relevance_covariances_ : ndarray of shape (n_frames, n_steps, n_features, n_features)
+        Per-step covariances of the demonstrations in each frame (eq. 6).
+    gamma_ : float
+        The γ used (``gamma``, or the tuned value).
+    frame_weights_ : ndarray of shape (n_frames, n_steps)
+        α over the training time stamps (each column sums to 1).
+    gamma_search_ : dict
+        Only when ``gamma="auto"``: ``{"gamma": ndarray, "cost": ndarray}``, every γ the search
+        evaluated and its cost, in order.
+
+    See Also
+    --------
+    TPGMR : the unweighted model.
+    sklearn_tpgmr.relevance : the relevance computations on their own.
+
+    References
+    ----------
+    A. Sena, B. Michael and M. Howard, "Improving Task-Parameterised Movement Learning
+    Generalisation with Frame-Weighted Trajectory Generation", IROS 2019.
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr import AlphaTPGMR
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> data = make_reaching(random_state=0)
+    >>> model = AlphaTPGMR(gamma=-1.0).fit(data.X, data.frames)
+    >>> model.frame_weights_.shape
+    (2, 200)
+    >>> bool(abs(model.frame_weights_.sum(axis=0) - 1).max() < 1e-12)
+    True
+    """
+
+    _parameter_constraints: dict = {
+        **TPGMR._parameter_constraints,
+        "gamma": [Interval(numbers.Real, None, None, closed="neither"), StrOptions({"auto"})],
+        "gamma_bounds": [tuple, list],
+        "relevance": [StrOptions({"det", "norm"})],
+        "relevance_reg": [Interval(numbers.Real, 0.0, None, closed="left")],
+        "smoothing_window": [Interval(numbers.Integral, 1, None, closed="left")],
+        "cost_weighting": [StrOptions({"covariance", "precision", "none"})],
+        "normalize_cost": ["boolean"],
+        "xatol": [Interval(numbers.Real, 0.0, None, closed="neither")],
+    }
+
+    def __init__(
+        self,
+        n_components=3,
+        *,
+        gamma="auto",
+        gamma_bounds=(-125.0, 0.0),
+        relevance="det",
+        relevance_reg=1e-2,
+        smoothing_window=11,
+        cost_weighting="covariance",
+        normalize_cost=True,
+        xatol=1e-4,
+        times=None,
+        fusion="product",
+        init_params="time",
+        reg_covar=1e-4,
+        tol=1e-5,
+        max_iter=100,
+        random_state=None,
+        verbose=0,
+    ):
+        super().__init__(
+            n_components,
+            times=times,
+            fusion=fusion,
+            init_params=init_params,
+            reg_covar=reg_covar,
+            tol=tol,
+            max_iter=max_iter,
+            random_state=random_state,
+            verbose=verbose,
+        )
+        self.gamma = gamma
+        self.gamma_bounds = gamma_bounds
+        self.relevance = relevance
+        self.relevance_reg = relevance_reg
+        self.smoothing_window = smoothing_window
+        self.cost_weighting = cost_weighting
+        self.normalize_cost = normalize_cost
+        self.xatol = xatol
+
+    def _check_alpha_params(self, X):
+        if self.smoothing_window % 2 != 1:
+            raise ValueError(
+                f"smoothing_window must be an odd int (1 = off); found {self.smoothing_window}."
+            )
+        if self.smoothing_window > X.shape[1]:
+            raise ValueError(
+                f"smoothing_window={self.smoothing_window} is longer than the demonstrations "
+                f"({X.shape[1]} steps)."
+            )
+        bounds = np.asarray(self.gamma_bounds, dtype=float)
+        if bounds.shape != (2,) or not np.all(np.isfinite(bounds)) or not bounds[0] < bounds[1]:
+            raise ValueError(
+                f"gamma_bounds must be two finite floats (low, high) with low < high; found "
+                f"{self.gamma_bounds!r}."
+            )
+        if X.shape[0] < 2:
+            raise ValueError(
+                "AlphaTPGMR needs at least 2 demonstrations to estimate frame relevance (a "
+                f"Gaussian per step and frame); found {X.shape[0]}."
+            )
+        return float(bounds[0]), float(bounds[1])
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, frames):
+        """Fit the TP-GMM, the frame relevance and (``gamma="auto"``) γ.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_demos, n_steps, n_features)
+            Demonstrations (at least 2).
+        frames : array-like of shape (n_demos, n_frames, n_features + 1, n_features + 1)
+            Homogeneous task frames, or ``(n_demos, n_steps, n_frames, ...)`` when they move.
+
+        Returns
+        -------
+        self : AlphaTPGMR
+            The fitted estimator.
+        """
+        bounds = self._check_alpha_params(check_demos(X))
+        X, frames, data = fit_on_demos(self, X, frames)
+        self._prepare_reproduction()
+        n, T = X.shape[:2]
+        local = data.reshape(n, T, self.n_frames_in_, -1)[..., 1:]
+        self.relevance_covariances_ = relevance_covariances(local, self.relevance_reg)
+        self._log_relevance_ = log_relevance(self.relevance_covariances_, self.relevance)
+        if self.gamma == "auto":
+            self.gamma_, self.gamma_search_ = self._tune_gamma(X, frames, bounds)
+        else:
+            self.gamma_ = float(self.gamma)
+        self.frame_weights_ = frame_relevance_weights(
+            self._log_relevance_, self.gamma_, self.smoothing_window
+        )
+        return self
+
+    def _tune_gamma(self, X, frames, bounds):
+        """Bounded golden-section search of the paper's reproduction cost over γ."""
+        moved = self._move(frames, self.times_)  # independent of γ: computed once
+        P = self.n_frames_in_
+        evaluated = []
+
+        def cost(gamma):
+            alpha = frame_relevance_weights(self._log_relevance_, gamma, self.smoothing_window)
+            mean, cov = self._fuse_moved(moved, self.times_, P * alpha.T, True)
+            value = weighted_trajectory_cost(X, mean, cov, self.cost_weighting, self.normalize_cost)
+            evaluated.append((float(gamma), value))
+            if self.verbose:
+                print(f"gamma {gamma:.6g}: cost {value:.6g}")
+            return value
+
+        result = minimize_scalar(
+            cost, bounds=bounds, method="bounded", options={"xatol": self.xatol}
+        )
+        gammas, costs = (np.asarray(v) for v in zip(*evaluated, strict=True))
+        return float(result.x), {"gamma": gammas, "cost": costs}
+
+    def _step_weights(self, times):
+        """``P · α`` per step, ``(n_steps, n_frames)``, interpolated at other time stamps."""
+        alpha = self.frame_weights_
+        if times is not self.times_:
+            alpha = np.stack([np.interp(times, self.times_, a) for a in alpha])
+            alpha = alpha / alpha.sum(axis=0, keepdims=True)
+        return self.n_frames_in_ * alpha.T

@@ -1,0 +1,226 @@
+"""Frame relevance for αTP-GMR (paper section IV, eq. 6-10).
+
+- Relevance covariances: at every step, one Gaussian fitted to the demonstrations' local
+  coordinates in each frame (eq. 6).
+- Weights: ``α_{n,j} = m(Σ̃_n^(j))^γ / Σ_k m(Σ̃_n^(k))^γ`` (eq. 7), computed as a softmax of
+  ``γ · log m`` so that no power overflows, then smoothed over steps.
+- The cost that tunes γ: the weighted squared error of the reproductions of the training
+  demonstrations (eq. 8-10).
+
+With the formula as written, ``γ < 0`` favours the frame whose demonstrations vary least (the
+relevant one) and ``γ = 0`` gives uniform weights.
+"""
+
+import numpy as np
+from scipy.ndimage import convolve1d
+
+from . import _gaussian as G
+
+__all__ = [
+    "relevance_covariances",
+    "log_relevance",
+    "frame_relevance_weights",
+    "smooth_frame_weights",
+    "frame_importance",
+    "weighted_trajectory_cost",
+]
+
+
+def relevance_covariances(X_local, reg=1e-2):
+    """Per-step, per-frame covariance of the demonstrations' local coordinates (eq. 6).
+
+    Parameters
+    ----------
+    X_local : ndarray of shape (n_demos, n_steps, n_frames, d)
+        Demonstrations in every frame's coordinates (:func:`sklearn_tpgmr.frames.to_local`).
+    reg : float, default=1e-2
+        Added to every diagonal (the authors' code uses 1e-2 on the maximum-likelihood,
+        biased covariance).
+
+    Returns
+    -------
+    covariances : ndarray of shape (n_frames, n_steps, d, d)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.relevance import relevance_covariances
+    >>> X_local = np.zeros((3, 5, 2, 2))
+    >>> relevance_covariances(X_local, reg=0.5)[0, 0]
+    array([[0.5, 0. ],
+           [0. , 0.5]])
+    """
+    X_local = np.asarray(X_local, dtype=float)
+    if X_local.shape[0] < 2:
+        raise ValueError(
+            "frame relevance needs at least 2 demonstrations (it fits a Gaussian to the demos at "
+            f"every step); found {X_local.shape[0]}."
+        )
+    diff = X_local - X_local.mean(axis=0)
+    cov = np.einsum("mtpi,mtpj->ptij", diff, diff) / X_local.shape[0]
+    return G.symmetrize(cov) + reg * np.eye(X_local.shape[-1])
+
+
+def log_relevance(covariances, measure="det"):
+    """``log m(Σ)``: log-determinant (paper) or log spectral norm (authors' code).
+
+    Parameters
+    ----------
+    covariances : ndarray of shape (..., d, d)
+        Symmetric positive-definite matrices.
+    measure : {"det", "norm"}, default="det"
+
+    Returns
+    -------
+    log_m : ndarray of shape (...)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.relevance import log_relevance
+    >>> S = np.diag([2.0, 3.0])
+    >>> float(np.exp(log_relevance(S, "det"))), float(np.exp(log_relevance(S, "norm")))
+    (6.0, 3.0)
+    """
+    covariances = np.asarray(covariances, dtype=float)
+    if measure == "det":
+        sign, logdet = np.linalg.slogdet(covariances)
+        if np.any(sign <= 0):
+            raise ValueError("relevance covariances must be positive definite.")
+        return logdet
+    if measure == "norm":
+        return np.log(np.linalg.eigvalsh(covariances)[..., -1])
+    raise ValueError(f"measure must be 'det' or 'norm'; found {measure!r}.")
+
+
+def smooth_frame_weights(weights, window=1):
+    """Centred moving average of frame weights over steps, renormalised per step.
+
+    At the ends the average runs over the part of the window inside the trajectory, so the
+    weights there are not pulled towards zero.
+
+    Parameters
+    ----------
+    weights : ndarray of shape (n_frames, n_steps)
+    window : int, default=1
+        Odd window length in steps; 1 leaves the weights unchanged.
+
+    Returns
+    -------
+    smoothed : ndarray of shape (n_frames, n_steps)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.relevance import smooth_frame_weights
+    >>> w = np.array([[1.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0]])
+    >>> smooth_frame_weights(w, 3).round(3)
+    array([[1.   , 0.667, 0.333, 0.   ],
+           [0.   , 0.333, 0.667, 1.   ]])
+    """
+    weights = np.asarray(weights, dtype=float)
+    if window == 1:
+        return weights
+    kernel = np.ones(window)
+    total = convolve1d(weights, kernel, axis=-1, mode="constant", cval=0.0)
+    count = convolve1d(np.ones(weights.shape[-1]), kernel, mode="constant", cval=0.0)
+    smoothed = total / count
+    return smoothed / smoothed.sum(axis=0, keepdims=True)
+
+
+def frame_relevance_weights(log_m, gamma, window=1):
+    """Frame weights ``α`` of eq. (7) from log relevance measures.
+
+    Parameters
+    ----------
+    log_m : ndarray of shape (n_frames, n_steps)
+        ``log m(Σ̃_n^(j))`` from :func:`log_relevance`.
+    gamma : float
+        The exponent γ; ``γ < 0`` favours the frame with less variance, ``0`` is uniform.
+    window : int, default=1
+        Smoothing window (see :func:`smooth_frame_weights`).
+
+    Returns
+    -------
+    alpha : ndarray of shape (n_frames, n_steps)
+        Weights in (0, 1) (up to float underflow for very large ``|γ|``) summing to 1 per step.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.relevance import frame_relevance_weights
+    >>> log_m = np.log([[1.0, 4.0], [4.0, 1.0]])
+    >>> frame_relevance_weights(log_m, gamma=-1.0)
+    array([[0.8, 0.2],
+           [0.2, 0.8]])
+    """
+    alpha = G.responsibilities(gamma * np.asarray(log_m, dtype=float), axis=0)
+    return smooth_frame_weights(alpha, window)
+
+
+def frame_importance(covariances):
+    """Frame importance of Alizadeh et al. (2014): normalised precision determinants.
+
+    ``F_{n,j} = |Σ_{n,j}^{-1}| / Σ_k |Σ_{n,k}^{-1}|`` (paper eq. 6), computed in log space. It is
+    :func:`frame_relevance_weights` with the determinant measure and ``γ = -1``.
+
+    Parameters
+    ----------
+    covariances : ndarray of shape (n_frames, n_steps, d, d)
+
+    Returns
+    -------
+    importance : ndarray of shape (n_frames, n_steps)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.relevance import frame_importance
+    >>> S = np.stack([np.eye(2)[None], 2 * np.eye(2)[None]])  # 2 frames, 1 step
+    >>> frame_importance(S).ravel()
+    array([0.8, 0.2])
+    """
+    sign, logdet = np.linalg.slogdet(np.asarray(covariances, dtype=float))
+    if np.any(sign <= 0):
+        raise ValueError("covariances must be positive definite.")
+    return G.responsibilities(-logdet, axis=0)
+
+
+def weighted_trajectory_cost(y_true, y_pred, covariances, weighting="covariance", normalize=True):
+    """The γ cost of eq. (8)-(10): ``Σ_m Σ_n σ_{m,n} ||e_{m,n}||²``.
+
+    Parameters
+    ----------
+    y_true, y_pred : ndarray of shape (n_demos, n_steps, d)
+        Demonstrations and their reproductions from their own frames.
+    covariances : ndarray of shape (n_demos, n_steps, d, d)
+        Covariances of the generated points.
+    weighting : {"covariance", "precision", "none"}, default="covariance"
+        ``"covariance"``: ``σ_{m,n} = ||Σ_{m,n}|| / Σ_n ||Σ_{m,n}||`` (eq. 10 as written; it weights
+        high-variance regions more); ``"precision"``: the same with ``Σ^{-1}`` (low-variance regions
+        cost more, the text's stated intent); ``"none"``: ``σ = 1``. Norms are spectral.
+    normalize : bool, default=True
+        Divide each demonstration's norms by their sum over steps (eq. 10). ``False`` uses the raw
+        norms, as the authors' released code does (``W = ||Σ|| I``); the two differ by a factor per
+        demonstration, which changes the tuned γ.
+
+    Returns
+    -------
+    cost : float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.relevance import weighted_trajectory_cost
+    >>> y = np.zeros((1, 2, 2)); e = np.array([[[1.0, 0.0], [0.0, 2.0]]])
+    >>> cov = np.stack([np.eye(2), 3 * np.eye(2)])[None]
+    >>> weighted_trajectory_cost(y, e, cov, "none"), weighted_trajectory_cost(y, e, cov)
+    (5.0, 3.25)
+    """
+    sq_err = np.sum((np.asarray(y_true) - np.asarray(y_pred)) ** 2, axis=-1)  # (M, N)
+    if weighting == "none":
+        return float(np.sum(sq_err))
+    eig = np.linalg.eigvalsh(covariances)
+    norms = eig[..., -1] if weighting == "covariance" else 1.0 / eig[..., 0]
+    sigma = norms / norms.sum(axis=1, keepdims=True) if normalize else norms
+    return float(np.sum(sigma * sq_err))
