@@ -1,0 +1,402 @@
+"""The parametric Gaussian mixture model (mPGMM) baseline of Calinon et al. (IROS 2013).
+
+One Gaussian mixture over ``ξ = [t, x]`` in global coordinates whose centres depend linearly on a
+task-parameter vector ``Ω`` built from the frames: ``p(ξ | Ω) = Σ_i π_i N(ξ | Z_i Ω, Σ_i)``, the
+covariances being shared across situations (PbDlib ``EM_stdPGMM.m``, after Wilson and Bobick
+1999). A trajectory for new frames is obtained by GMR on time with the centres ``Z_i Ω*``.
+"""
+
+import warnings
+
+import numpy as np
+from scipy.special import logsumexp
+from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.utils._param_validation import StrOptions
+from sklearn.utils.validation import check_is_fitted
+
+from . import _gaussian as G
+from ._validation import check_demos, check_frames, check_times
+from .frames import split
+from .metrics import trajectory_rmse
+from .mixture import _MIN_ITER, TPGMM, fit_tpgmm, resolve_times
+
+__all__ = ["MPGMM", "task_parameter_vector"]
+
+# Relative cut-off of the Gram matrix's eigenvalues in the Z update (round-off is ~1e-16).
+_GRAM_RTOL = 1e-10
+
+
+def task_parameter_vector(frames, task_parameters="position_orientation"):
+    """Stack the frames into the task-parameter vector ``Ω`` of a parametric GMM.
+
+    Per frame ``j`` in order: the origin ``b_j`` and (with ``"position_orientation"``) the columns
+    of ``A_j`` one after the other; then a constant 1, which carries the situation-independent
+    part of the centres.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (..., n_frames, d + 1, d + 1)
+        Homogeneous task frames (already validated).
+    task_parameters : {"position_orientation", "position"}, default="position_orientation"
+        Whether the orientation blocks enter ``Ω``.
+
+    Returns
+    -------
+    omega : ndarray of shape (..., n_params)
+        ``n_params = n_frames * (d + d * d) + 1``, or ``n_frames * d + 1`` with ``"position"``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.frames import from_affine
+    >>> from sklearn_tpgmr.pgmm import task_parameter_vector
+    >>> frames = from_affine(2 * np.eye(2), [1.0, 3.0])[None]  # one frame
+    >>> task_parameter_vector(frames)
+    array([1., 3., 2., 0., 0., 2., 1.])
+    >>> task_parameter_vector(frames, "position")
+    array([1., 3., 1.])
+    """
+    A, b = split(frames)
+    parts = [b]
+    if task_parameters == "position_orientation":
+        # Column after column, as PbDlib stacks A(:, k).
+        parts.append(np.swapaxes(A, -1, -2).reshape(A.shape[:-2] + (-1,)))
+    per_frame = np.concatenate(parts, axis=-1)  # (..., P, d or d + d*d)
+    omega = per_frame.reshape(per_frame.shape[:-2] + (-1,))
+    return np.concatenate([omega, np.ones(omega.shape[:-1] + (1,))], axis=-1)
+
+
+def _centres(coef, omega):
+    """``Z_i Ω`` for every task-parameter vector: (..., K, D) from (K, D, L) and (..., L)."""
+    return np.einsum("kdl,...l->...kd", coef, omega)
+
+
+def _estimate_log_prob(xi, omega, weights, coef, covariances):
+    """``log π_i + log N(ξ_n | Z_i Ω_n, Σ_i)`` of shape (N, K)."""
+    return np.log(weights) + G.log_pdf(xi[:, None, :], _centres(coef, omega), covariances)
+
+
+def _m_step(xi, omega, resp, reg_covar):
+    """Priors, centre coefficients ``Z_i`` and shared covariances from responsibilities (N, K).
+
+    ``Z_i = [Σ_n γ_ni ξ_n Ω_nᵀ] (Σ_n γ_ni Ω_n Ω_nᵀ + λI)^+`` (a ridge regression of the points on
+    their task parameters) and ``Σ_i`` the weighted scatter about ``Z_i Ω_n`` plus ``λI``.
+    """
+    N, D = xi.shape
+    L = omega.shape[1]
+    nk = resp.sum(axis=0) + 10 * np.finfo(float).eps
+    cross = np.einsum("nk,nd,nl->kdl", resp, xi, omega)
+    gram = np.einsum("nk,nl,nm->klm", resp, omega, omega) + reg_covar * np.eye(L)
+    # With few situations the Gram matrix is rank-deficient (a fixed frame repeats the constant
+    # column). A pseudo-inverse, as in PbDlib, also covers reg_covar = 0; its cut-off sits well
+    # above round-off so that directions no demonstration spans get no (noisy) coefficient.
+    coef = cross @ np.linalg.pinv(G.symmetrize(gram), rtol=_GRAM_RTOL, hermitian=True)
+    diff = xi[:, None, :] - _centres(coef, omega)  # (N, K, D)
+    covariances = np.einsum("nk,nki,nkj->kij", resp, diff, diff) / nk[:, None, None]
+    covariances = G.symmetrize(covariances) + reg_covar * np.eye(D)
+    return nk / N, coef, covariances
+
+
+def _init_from_gmm(xi, n_params, estimator):
+    """A plain GMM on the global data; its means become the constant column of every ``Z_i``.
+
+    This is PbDlib's initialisation (``init_GMM_timeBased`` then ``EM_GMM``): the TP-GMM EM of
+    :mod:`sklearn_tpgmr.mixture` with a single frame is exactly that GMM.
+    """
+    with warnings.catch_warnings():
+        # Only a starting point: the PGMM's own EM decides convergence.
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        gmm = fit_tpgmm(
+            xi[:, None, :],
+            n_components=estimator.n_components,
+            init_params=estimator.init_params,
+            reg_covar=estimator.reg_covar,
+            tol=estimator.tol,
+            max_iter=estimator.max_iter,
+            random_state=estimator.random_state,
+        )
+    coef = np.zeros((estimator.n_components, xi.shape[1], n_params))
+    coef[:, :, -1] = gmm["means"][:, 0]
+    return gmm["weights"], coef, gmm["covariances"][:, 0]
+
+
+def _fit_pgmm(xi, omega, estimator):
+    """EM of the parametric GMM with TP-GMM's stopping rule; returns a dict of fitted values."""
+    weights, coef, covariances = _init_from_gmm(xi, omega.shape[1], estimator)
+    lower_bounds = []
+    converged = False
+    for n_iter in range(1, estimator.max_iter + 1):
+        log_prob = _estimate_log_prob(xi, omega, weights, coef, covariances)
+        log_norm = logsumexp(log_prob, axis=1)
+        resp = np.exp(log_prob - log_norm[:, None])
+        weights, coef, covariances = _m_step(xi, omega, resp, estimator.reg_covar)
+        # As in mixture.fit_tpgmm: the log-likelihood of the model before this M-step.
+        lower_bounds.append(float(np.mean(log_norm)))
+        if estimator.verbose:
+            print(f"PGMM EM iteration {n_iter}: average log-likelihood {lower_bounds[-1]:.6f}")
+        if n_iter > _MIN_ITER and lower_bounds[-1] - lower_bounds[-2] < estimator.tol:
+            converged = True
+            break
+    if not converged:
+        warnings.warn(
+            f"PGMM EM did not converge in max_iter={estimator.max_iter} iterations (last change "
+            f"of the average log-likelihood {lower_bounds[-1] - lower_bounds[-2]:.3g} >= "
+            f"tol={estimator.tol}). Increase max_iter or tol.",
+            ConvergenceWarning,
+            stacklevel=3,
+        )
+    return {
+        "weights": weights,
+        "centers_coef": coef,
+        "covariances": covariances,
+        "converged": converged,
+        "n_iter": n_iter,
+        "lower_bound": lower_bounds[-1],
+        "lower_bounds": np.asarray(lower_bounds),
+    }
+
+
+class MPGMM(RegressorMixin, BaseEstimator):
+    """Parametric Gaussian mixture model with GMR on time (the paper's mPGMM baseline).
+
+    A single mixture over ``[t, x]`` in global coordinates whose centres are linear in a vector
+    ``Ω`` of task parameters read from the frames, ``μ_i = Z_i Ω``, with covariances shared across
+    situations. New frames give new centres ``Z_i Ω*``; the trajectory is the GMR of ``x`` on
+    ``t``. Unlike TP-GMR the frames are not used to move local models: the model can only
+    interpolate (linearly) between the demonstrated situations.
+
+    Parameters
+    ----------
+    n_components : int, default=3
+        Number of mixture components ``K``.
+    times : array-like of shape (n_steps,), default=None
+        Time stamps of the demonstrations' steps; ``None`` means ``np.linspace(0, 1, n_steps)``.
+    task_parameters : {"position_orientation", "position"}, default="position_orientation"
+        What of the frames enters ``Ω``: every frame's origin and the columns of its ``A``, or
+        only the origins; a constant 1 is always appended (see :func:`task_parameter_vector`).
+    reg_covar : float, default=1e-4
+        ``λ``: added to every covariance diagonal and to the diagonal of the ridge regression
+        that gives ``Z_i``. Absolute, in the units of the data. (PbDlib divides its ``λI`` by the
+        component's weight; here it is added after, as for :class:`TPGMM`.)
+    tol : float, default=1e-5
+        EM stops when the average log-likelihood improves by less than ``tol`` (after 5
+        iterations, the stopping rule of :class:`TPGMM`).
+    max_iter : int, default=100
+        Most EM iterations (of the initial GMM and of the PGMM each).
+    init_params : {"time", "kmeans", "random"}, default="time"
+        Initialisation of the GMM on the global data that starts EM (``"time"``: PbDlib's equal
+        time bins). Its means become the constant column of each ``Z_i``, the other columns 0.
+    random_state : int, RandomState instance or None, default=None
+        Seeds ``"kmeans"`` and ``"random"`` initialisation.
+    verbose : int, default=0
+        Print the log-likelihood at every PGMM EM iteration when positive.
+
+    Attributes
+    ----------
+    weights_ : ndarray of shape (n_components,)
+        Component priors.
+    centers_coef_ : ndarray of shape (n_components, n_features + 1, n_params)
+        ``Z_i``: the centre of component ``i`` in situation ``Ω`` is ``centers_coef_[i] @ Ω``
+        over ``[t, x]``.
+    covariances_ : ndarray of shape (n_components, n_features + 1, n_features + 1)
+        Shared covariances over ``[t, x]``.
+    converged_ : bool
+        Whether EM met ``tol`` before ``max_iter``.
+    n_iter_ : int
+        EM iterations run.
+    lower_bound_ : float
+        Average log-likelihood of the last E-step.
+    lower_bounds_ : ndarray of shape (n_iter_,)
+        Average log-likelihood of every E-step.
+    n_features_in_ : int
+        Spatial features ``d`` of the demonstrations.
+    n_frames_in_ : int
+        Frames ``P`` per demonstration.
+    times_ : ndarray of shape (n_steps,)
+        Time stamps used for fitting and, by default, for prediction.
+
+    See Also
+    --------
+    TPGMR : task-parameterised GMR, which moves local models with the frames.
+    task_parameter_vector : the ``Ω`` built from frames.
+
+    Notes
+    -----
+    EM: the E-step is that of a GMM whose centres differ per situation (in log space); the
+    M-step sets ``Z_i = [Σ_n γ_ni ξ_n Ω_nᵀ] (Σ_n γ_ni Ω_n Ω_nᵀ + λI)^+`` and ``Σ_i`` to the
+    weighted scatter about ``Z_i Ω_n`` plus ``λI``. Frames that move during a demonstration give
+    one ``Ω`` per step, and the same formulas hold point by point.
+
+    With fewer demonstrations than task parameters (the usual case) ``Z_i`` is the ridge
+    (nearly minimum-norm) solution, and parameters that do not vary across the demonstrations,
+    such as a fixed frame, are absorbed by the constant.
+
+    References
+    ----------
+    S. Calinon, T. Alizadeh and D. G. Caldwell, "On improving the extrapolation capability of
+    task-parameterized movement models", IEEE/RSJ IROS, 2013.
+
+    A. D. Wilson and A. F. Bobick, "Parametric hidden Markov models for gesture recognition",
+    IEEE Trans. PAMI, 1999.
+
+    Examples
+    --------
+    Demonstrations that reach a goal frame placed along a line; the model follows a new goal.
+
+    >>> import numpy as np
+    >>> from sklearn_tpgmr import MPGMM
+    >>> from sklearn_tpgmr.frames import from_affine
+    >>> t = np.linspace(0, 1, 50)[:, None]
+    >>> goals = np.array([[1.0, 0.0], [1.0, 0.5], [1.0, 1.0], [1.0, 1.5]])
+    >>> X = t * goals[:, None, :]  # straight lines from the origin to each goal
+    >>> frames = from_affine(np.eye(2), np.stack([np.zeros_like(goals), goals], axis=1))
+    >>> model = MPGMM(n_components=3, task_parameters="position").fit(X, frames)
+    >>> model.centers_coef_.shape
+    (3, 3, 5)
+    >>> new = from_affine(np.eye(2), [[[0.0, 0.0], [1.0, 0.75]]])
+    >>> model.predict(new)[0, -1].round(1)
+    array([1. , 0.7])
+    """
+
+    _parameter_constraints: dict = {
+        **TPGMM._parameter_constraints,
+        "task_parameters": [StrOptions({"position_orientation", "position"})],
+    }
+
+    def __init__(
+        self,
+        n_components=3,
+        *,
+        times=None,
+        task_parameters="position_orientation",
+        reg_covar=1e-4,
+        tol=1e-5,
+        max_iter=100,
+        init_params="time",
+        random_state=None,
+        verbose=0,
+    ):
+        self.n_components = n_components
+        self.times = times
+        self.task_parameters = task_parameters
+        self.reg_covar = reg_covar
+        self.tol = tol
+        self.max_iter = max_iter
+        self.init_params = init_params
+        self.random_state = random_state
+        self.verbose = verbose
+
+    def _omega(self, frames):
+        """``Ω`` per situation and step, ``(n, S, n_params)`` with ``S`` 1 or ``n_steps``."""
+        if frames.ndim == 4:
+            frames = frames[:, None]
+        return task_parameter_vector(frames, self.task_parameters)
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, frames):
+        """Fit the parametric mixture to demonstrations and their frames.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_demos, n_steps, n_features)
+            Demonstrations (spatial state only; time comes from ``times``).
+        frames : array-like of shape (n_demos, n_frames, n_features + 1, n_features + 1)
+            Homogeneous task frames per demonstration, or
+            ``(n_demos, n_steps, n_frames, n_features + 1, n_features + 1)`` when they move.
+
+        Returns
+        -------
+        self : MPGMM
+            The fitted estimator.
+        """
+        X = check_demos(X)
+        n_demos, n_steps, d = X.shape
+        frames = check_frames(frames, n_demos=n_demos, n_steps=n_steps, n_features=d)
+        times = resolve_times(self.times, n_steps)
+        t = np.broadcast_to(times[None, :, None], (n_demos, n_steps, 1))
+        xi = np.concatenate([t, X], axis=-1).reshape(n_demos * n_steps, d + 1)
+        omega = self._omega(frames)
+        omega = np.broadcast_to(omega, (n_demos, n_steps, omega.shape[-1])).reshape(
+            n_demos * n_steps, -1
+        )
+        fitted = _fit_pgmm(xi, omega, self)
+        for key, value in fitted.items():
+            setattr(self, key + "_", value)
+        self.times_ = times
+        self.n_features_in_ = d
+        self.n_frames_in_ = frames.shape[-3]
+        return self
+
+    def predict(self, frames, *, times=None, return_cov=False):
+        """Reproduce one trajectory per situation given by new frames.
+
+        Parameters
+        ----------
+        frames : array-like of shape (n_queries, n_frames, n_features + 1, n_features + 1)
+            Homogeneous task frames of each situation, or
+            ``(n_queries, n_steps, n_frames, n_features + 1, n_features + 1)`` when they move.
+        times : array-like of shape (n_steps,), default=None
+            Time stamps to reproduce at; ``None`` uses ``times_``.
+        return_cov : bool, default=False
+            Also return the covariance of every generated point.
+
+        Returns
+        -------
+        y : ndarray of shape (n_queries, n_steps, n_features)
+            Reproduced trajectories.
+        cov : ndarray of shape (n_queries, n_steps, n_features, n_features)
+            Covariances of the generated points; only when ``return_cov=True``.
+        """
+        check_is_fitted(self)
+        times = self.times_ if times is None else check_times(times, np.size(times))
+        frames = check_frames(
+            frames,
+            n_steps=times.shape[0],
+            n_features=self.n_features_in_,
+            n_frames=self.n_frames_in_,
+        )
+        centres = _centres(self.centers_coef_, self._omega(frames))  # (Q,S,K,D)
+        mean, cov = G.gmr(
+            np.log(self.weights_),
+            centres,
+            self.covariances_,
+            times[None, :, None],
+            return_cov=return_cov,
+        )
+        return (mean, cov) if return_cov else mean
+
+    def score(self, X, frames):
+        """Negative trajectory RMSE of the reproductions for the demonstrations' own frames.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_demos, n_steps, n_features)
+        frames : array-like of shape (n_demos, n_frames, n_features + 1, n_features + 1)
+
+        Returns
+        -------
+        score : float
+            ``-trajectory_rmse(X, self.predict(frames))``; larger is better.
+        """
+        check_is_fitted(self)
+        X = check_demos(X, n_features=self.n_features_in_)
+        if X.shape[1] != self.times_.shape[0]:
+            raise ValueError(
+                f"X has {X.shape[1]} steps, but the model was fitted on {self.times_.shape[0]}."
+            )
+        frames = check_frames(
+            frames,
+            n_demos=X.shape[0],
+            n_steps=X.shape[1],
+            n_features=self.n_features_in_,
+            n_frames=self.n_frames_in_,
+        )
+        return -trajectory_rmse(X, self.predict(frames))
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False
+        tags.input_tags.three_d_array = True
+        tags.target_tags.required = True
+        return tags
