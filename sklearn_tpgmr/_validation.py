@@ -7,28 +7,48 @@ message naming the argument, what was expected and what was found.
 import numbers
 
 import numpy as np
+from scipy.sparse import issparse
 
 # Above this condition number an orientation block cannot be inverted reliably in float64.
 MAX_FRAME_CONDITION = 1e12
 
+_RAGGED_HINT = (
+    " Demonstrations must share one number of steps: resample them first with "
+    "sklearn_tpgmr.preprocessing.resample_demos(demos, n_steps) or "
+    "sklearn_tpgmr.adapters.SawyerTrajectoryAdapter."
+)
+
 
 def _as_float_array(value, name):
+    if value is None:
+        raise ValueError(f"{name} is required; found None.")
+    if issparse(value):
+        raise TypeError(
+            f"{name} must be a dense array; found a sparse {type(value).__name__}. Sparse input is "
+            "not supported."
+        )
     if isinstance(value, (list, tuple)) and len(value) > 0:
         shapes = {np.shape(v) for v in value}
         if len(shapes) > 1:
             lengths = sorted({s[0] if len(s) else 0 for s in shapes})
             raise ValueError(
                 f"{name} is ragged: its items have shapes {sorted(shapes)[:4]} "
-                f"(lengths {lengths[:6]}). Demonstrations must share one number of steps: resample "
-                "them first with sklearn_tpgmr.preprocessing.resample_demos(demos, n_steps) or "
-                "sklearn_tpgmr.adapters.SawyerTrajectoryAdapter."
+                f"(lengths {lengths[:6]}).{_RAGGED_HINT if name == 'X' else ''}"
             )
     try:
-        array = np.asarray(value, dtype=float)
+        array = np.asarray(value)
+        is_complex = np.iscomplexobj(array)
+        if not is_complex:
+            array = array.astype(float, copy=False)
     except (TypeError, ValueError) as exc:
         raise TypeError(
             f"{name} must be an array of numbers; found {type(value).__name__} ({exc})."
         ) from None
+    if is_complex:
+        # Casting to float would silently drop the imaginary part.
+        raise ValueError(
+            f"Complex data not supported: {name} must hold real numbers; found dtype {array.dtype}."
+        )
     return array
 
 
@@ -116,9 +136,9 @@ def check_frames(
     cond = np.linalg.cond(A.reshape(-1, d, d))
     worst = float(np.max(np.where(np.isfinite(cond), cond, np.inf)))
     if not worst < MAX_FRAME_CONDITION:
-        kind = "singular" if not np.isfinite(worst) else "ill-conditioned"
+        kind = "a singular" if not np.isfinite(worst) else "an ill-conditioned"
         raise ValueError(
-            f"{name} has a {kind} orientation block A (condition number {worst:.3g}, limit "
+            f"{name} has {kind} orientation block A (condition number {worst:.3g}, limit "
             f"{MAX_FRAME_CONDITION:.0e}); every frame must be an invertible affine transform."
         )
     return F

@@ -326,3 +326,11 @@ class TPGMM(DensityMixin, BaseEstimator):
     def score(self, X, frames):
         """Average log-likelihood per point."""
         return float(np.mean(self.score_samples(X, frames)))
+
+    def __sklearn_tags__(self):
+        # Demonstrations are 3-D and the frames are required (passed where sklearn passes y).
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False
+        tags.input_tags.three_d_array = True
+        tags.target_tags.required = True
+        return tags

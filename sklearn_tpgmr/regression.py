@@ -316,6 +316,12 @@ class TPGMR(RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self)
         X = check_demos(X, n_features=self.n_features_in_)
+        if X.shape[1] != self.times_.shape[0]:
+            raise ValueError(
+                f"X has {X.shape[1]} steps, but the model reproduces {self.times_.shape[0]} "
+                "(its times_); score needs demonstrations sampled at the fitted time stamps."
+            )
+        frames = check_frames(frames, n_demos=X.shape[0], n_steps=X.shape[1])
         return -trajectory_rmse(X, self.predict(frames))
 
     def __sklearn_tags__(self):
