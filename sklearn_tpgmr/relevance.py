@@ -79,8 +79,8 @@ def log_relevance(covariances, measure="det"):
     >>> import numpy as np
     >>> from sklearn_tpgmr.relevance import log_relevance
     >>> S = np.diag([2.0, 3.0])
-    >>> float(np.exp(log_relevance(S, "det"))), float(np.exp(log_relevance(S, "norm")))
-    (6.0, 3.0)
+    >>> np.exp([log_relevance(S, "det"), log_relevance(S, "norm")]).round(12)
+    array([6., 3.])
     """
     covariances = np.asarray(covariances, dtype=float)
     if measure == "det":
