@@ -1,12 +1,30 @@
 """Trajectory metrics over arrays of shape ``(n_trajectories, n_steps, n_features)``.
 
 Arguments follow scikit-learn's order, ``(y_true, y_pred)``; each metric is the mean over
-trajectories of that trajectory's figure.
+trajectories of that trajectory's figure, or with ``per_trajectory=True`` the figures themselves.
+
+- Reproduction errors against a reference trajectory: :func:`trajectory_rmse`,
+  :func:`mean_euclidean_error` (the paper's Table I figure).
+- Figures of a generated trajectory alone, for situations without a reference (the paper's
+  extrapolation grid, Table II): :func:`end_point_error`, :func:`path_length`, and the constraint
+  error of :func:`constraint_error` with boxes from :func:`constraint_boxes`.
 """
+
+from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["trajectory_rmse", "mean_euclidean_error"]
+from .frames import to_local
+
+__all__ = [
+    "trajectory_rmse",
+    "mean_euclidean_error",
+    "end_point_error",
+    "path_length",
+    "ConstraintBoxes",
+    "constraint_boxes",
+    "constraint_error",
+]
 
 
 def _check_pair(y_true, y_pred):
@@ -86,3 +104,278 @@ def mean_euclidean_error(y_true, y_pred, *, per_trajectory=False):
     """
     err = np.mean(_step_errors(y_true, y_pred), axis=1)
     return err if per_trajectory else float(np.mean(err))
+
+
+# Relative slack of the box faces (round-off of to_local), far below any physical tolerance.
+_BOX_SLACK = 1e-9
+
+
+def _check_trajectories(y, name, *, min_steps=1):
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 3 or y.shape[1] < min_steps:
+        raise ValueError(
+            f"{name} must have shape (n_trajectories, n_steps, n_features) with n_steps >= "
+            f"{min_steps}; found shape {y.shape}."
+        )
+    if not np.all(np.isfinite(y)):
+        raise ValueError(f"{name} must be finite; found NaN or inf.")
+    return y
+
+
+def end_point_error(y_true, y_pred, *, per_trajectory=False):
+    """Euclidean distance of a trajectory's first and last points from where they should be.
+
+    The paper's "task error" (Table II): how far a generated trajectory starts from its intended
+    start and ends from its intended goal.
+
+    Parameters
+    ----------
+    y_true : array-like of shape (n_trajectories, n_steps_true, n_features)
+        References whose first and last points are the targets: the demonstrations themselves,
+        or ``(n_trajectories, 2, n_features)`` stacks of ``[start, end]`` targets, e.g. the
+        origins of the start and goal frames, ``split(frames)[1][:, [0, -1]]``.
+    y_pred : array-like of shape (n_trajectories, n_steps, n_features)
+        Generated trajectories.
+    per_trajectory : bool, default=False
+        Return the start and end errors of every trajectory instead of their overall mean.
+
+    Returns
+    -------
+    error : float or ndarray of shape (n_trajectories, 2)
+        The mean over trajectories of ``(start error + end error) / 2``; with
+        ``per_trajectory=True``, column 0 the start errors and column 1 the end errors.
+
+    See Also
+    --------
+    path_length, constraint_error : the other figures of the paper's Table II.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.metrics import end_point_error
+    >>> y = np.array([[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]])
+    >>> targets = np.array([[[0.0, 0.0], [2.0, 1.0]]])      # [start, end]
+    >>> end_point_error(targets, y, per_trajectory=True)
+    array([[0., 1.]])
+    >>> end_point_error(targets, y)
+    0.5
+    """
+    y_true = _check_trajectories(y_true, "y_true")
+    y_pred = _check_trajectories(y_pred, "y_pred")
+    if y_true.shape[0] != y_pred.shape[0] or y_true.shape[2] != y_pred.shape[2]:
+        raise ValueError(
+            "y_true and y_pred must have the same numbers of trajectories and features; found "
+            f"shapes {y_true.shape} and {y_pred.shape}."
+        )
+    ends = [0, -1]
+    err = np.linalg.norm(y_pred[:, ends] - y_true[:, ends], axis=-1)
+    return err if per_trajectory else float(err.mean())
+
+
+def path_length(y, *, per_trajectory=False):
+    """Length of the polyline through a trajectory's points.
+
+    Parameters
+    ----------
+    y : array-like of shape (n_trajectories, n_steps, n_features)
+        Trajectories.
+    per_trajectory : bool, default=False
+        Return every trajectory's length instead of their mean.
+
+    Returns
+    -------
+    length : float or ndarray of shape (n_trajectories,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.metrics import path_length
+    >>> path_length([[[0.0, 0.0], [3.0, 4.0], [3.0, 5.0]]])
+    6.0
+    """
+    y = _check_trajectories(y, "y")
+    length = np.linalg.norm(np.diff(y, axis=1), axis=-1).sum(axis=1)
+    return length if per_trajectory else float(length.mean())
+
+
+@dataclass(frozen=True)
+class ConstraintBoxes:
+    """Boxes around a task's start and end, each in the local coordinates of one frame.
+
+    Made by :func:`constraint_boxes`; used by :func:`constraint_error`.
+
+    Attributes
+    ----------
+    lower, upper : ndarray of shape (2, n_features)
+        Corners of the start box (row 0) and the end box (row 1), in local coordinates of the
+        frames ``frame_indices``.
+    frame_indices : tuple of int
+        The frames the start and end boxes live in.
+    n_points : int
+        How many points each box should hold: the number of first / last demonstration points it
+        was made from.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    frame_indices: tuple
+    n_points: int
+
+
+def _check_frame_indices(frame_indices, n_frames):
+    try:
+        i, j = (int(k) for k in frame_indices)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"frame_indices must be a pair of ints (start frame, goal frame); found "
+            f"{frame_indices!r}."
+        ) from None
+    for k in (i, j):
+        if not -n_frames <= k < n_frames:
+            raise ValueError(f"frame_indices {frame_indices!r} out of range for {n_frames} frames.")
+    return i % n_frames, j % n_frames
+
+
+def _check_trajectory_frames(y, frames, y_name):
+    frames = np.asarray(frames, dtype=float)
+    d = y.shape[2]
+    if frames.ndim not in (4, 5) or frames.shape[-2:] != (d + 1, d + 1):
+        raise ValueError(
+            f"frames must have shape (n_trajectories, n_frames, {d + 1}, {d + 1}) or "
+            f"(n_trajectories, n_steps, n_frames, {d + 1}, {d + 1}) to match {y_name}; found "
+            f"shape {frames.shape}."
+        )
+    if frames.shape[0] != y.shape[0] or (frames.ndim == 5 and frames.shape[1] != y.shape[1]):
+        raise ValueError(
+            f"frames of shape {frames.shape} do not match the {y.shape[0]} trajectories of "
+            f"{y.shape[1]} steps in {y_name}."
+        )
+    if not np.all(np.isfinite(frames)):
+        raise ValueError("frames must be finite; found NaN or inf.")
+    return frames
+
+
+def constraint_boxes(X, frames, *, n_points=10, frame_indices=(0, -1), margin=0.0):
+    """Boxes that hold the first and last points of every demonstration, in local coordinates.
+
+    The paper's constraint test (section V-B): the start box is the smallest axis-aligned box,
+    in the start frame's coordinates, that holds the first ``n_points`` points of every
+    demonstration; the end box the same for the last points, in the goal frame's coordinates.
+    A generated trajectory that leaves and enters the way the demonstrations do puts
+    ``n_points`` points in each.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_demos, n_steps, n_features)
+        Demonstrations.
+    frames : array-like of shape (n_demos, n_frames, n_features + 1, n_features + 1)
+        Their homogeneous task frames (or time-varying, with an ``n_steps`` axis after the first).
+    n_points : int, default=10
+        Points taken from each end of every demonstration (the paper uses 10).
+    frame_indices : pair of int, default=(0, -1)
+        The start frame and the goal frame.
+    margin : float, default=0.0
+        Grows each box by this much on every side, in local units (the paper's boxes are tight).
+
+    Returns
+    -------
+    boxes : ConstraintBoxes
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.metrics import constraint_boxes, constraint_error
+    >>> data = make_reaching(random_state=0)
+    >>> boxes = constraint_boxes(data.X, data.frames)
+    >>> boxes.lower.shape, boxes.n_points
+    ((2, 2), 10)
+    >>> constraint_error(boxes, data.X, data.frames, per_trajectory=True)  # slow starters linger
+    array([4, 4, 0, 0])
+    """
+    X = _check_trajectories(X, "X")
+    frames = _check_trajectory_frames(X, frames, "X")
+    if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)):
+        raise ValueError(f"n_points must be an int >= 1; found {n_points!r}.")
+    if not 1 <= n_points <= X.shape[1]:
+        raise ValueError(
+            f"n_points must be between 1 and the {X.shape[1]} steps of X; found {n_points}."
+        )
+    if not np.isfinite(margin) or margin < 0:
+        raise ValueError(f"margin must be a finite float >= 0; found {margin!r}.")
+    start, goal = _check_frame_indices(frame_indices, frames.shape[-3])
+    local = to_local(X, frames)  # (n_demos, n_steps, n_frames, d)
+    heads = local[:, :n_points, start].reshape(-1, X.shape[2])
+    tails = local[:, -n_points:, goal].reshape(-1, X.shape[2])
+    lower = np.stack([heads.min(axis=0), tails.min(axis=0)]) - margin
+    upper = np.stack([heads.max(axis=0), tails.max(axis=0)]) + margin
+    return ConstraintBoxes(lower, upper, (start, goal), int(n_points))
+
+
+def constraint_error(boxes, y_pred, frames, *, per_box=False, per_trajectory=False):
+    """How far the number of points in each constraint box is from what it should be.
+
+    Every point of a generated trajectory is seen in the start frame and the goal frame given by
+    ``frames``; the error of a box is ``|count - boxes.n_points|``, the count being the points
+    inside the box (faces included, up to round-off). Too many points (lingering) are penalised
+    as well as too few (missing the box). The paper's Table II sums the two boxes.
+
+    Parameters
+    ----------
+    boxes : ConstraintBoxes
+        From :func:`constraint_boxes` on the demonstrations.
+    y_pred : array-like of shape (n_trajectories, n_steps, n_features)
+        Generated trajectories.
+    frames : array-like of shape (n_trajectories, n_frames, n_features + 1, n_features + 1)
+        The frames each trajectory was generated for (or time-varying ones).
+    per_box : bool, default=False
+        Keep the start and end boxes apart (last axis of length 2) instead of summing them.
+    per_trajectory : bool, default=False
+        Return every trajectory's error instead of the mean over trajectories.
+
+    Returns
+    -------
+    error : float or ndarray
+        Mean over trajectories of the summed error (float); shape (2,) with ``per_box``;
+        integer arrays of shape (n_trajectories,) or (n_trajectories, 2) with ``per_trajectory``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.frames import from_pose
+    >>> from sklearn_tpgmr.metrics import constraint_boxes, constraint_error
+    >>> demo = np.linspace([0.0, 0.0], [3.0, 0.0], 4)[None]           # 4 points along x
+    >>> frames = np.stack([from_pose([0.0, 0.0]), from_pose([3.0, 0.0])])[None]
+    >>> boxes = constraint_boxes(demo, frames, n_points=2)
+    >>> boxes.lower, boxes.upper
+    (array([[ 0.,  0.],
+           [-1.,  0.]]), array([[1., 0.],
+           [0., 0.]]))
+    >>> lingering = np.array([[[0.0, 0.0], [0.5, 0.0], [1.0, 0.0], [3.0, 0.0]]])
+    >>> constraint_error(boxes, lingering, frames, per_box=True, per_trajectory=True)
+    array([[1, 1]])
+    """
+    if not isinstance(boxes, ConstraintBoxes):
+        raise TypeError(
+            f"boxes must be a ConstraintBoxes from constraint_boxes(); found "
+            f"{type(boxes).__name__}."
+        )
+    y_pred = _check_trajectories(y_pred, "y_pred")
+    if y_pred.shape[2] != boxes.lower.shape[1]:
+        raise ValueError(
+            f"y_pred has {y_pred.shape[2]} features but the boxes have {boxes.lower.shape[1]}."
+        )
+    frames = _check_trajectory_frames(y_pred, frames, "y_pred")
+    if max(boxes.frame_indices) >= frames.shape[-3]:
+        raise ValueError(
+            f"the boxes live in frames {boxes.frame_indices} but frames has only "
+            f"{frames.shape[-3]} frames."
+        )
+    local = to_local(y_pred, frames)[:, :, list(boxes.frame_indices)]  # (n, T, 2, d)
+    # The demonstration points that define a tight box lie on its faces: a round-off slack keeps
+    # them inside after the frames' rigid motion.
+    slack = _BOX_SLACK * (1.0 + np.maximum(np.abs(boxes.lower), np.abs(boxes.upper)))
+    inside = np.all((local >= boxes.lower - slack) & (local <= boxes.upper + slack), axis=-1)
+    err = np.abs(inside.sum(axis=1) - boxes.n_points)  # (n, 2)
+    if not per_box:
+        err = err.sum(axis=-1)
+    return err if per_trajectory else err.mean(axis=0) if per_box else float(err.mean())
