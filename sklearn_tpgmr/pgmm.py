@@ -23,8 +23,9 @@ from .mixture import _MIN_ITER, TPGMM, fit_tpgmm, resolve_times
 
 __all__ = ["MPGMM", "task_parameter_vector"]
 
-# Relative cut-off of the Gram matrix's eigenvalues in the Z update (round-off is ~1e-16).
-_GRAM_RTOL = 1e-10
+# Relative cut-off of the Gram eigenvalues in the Z update: a hundred times the round-off of
+# sums over many points (~1e-14), so any reg_covar above it acts as a plain ridge.
+_GRAM_RTOL = 1e-12
 
 
 def task_parameter_vector(frames, task_parameters="position_orientation"):
@@ -144,7 +145,7 @@ def _fit_pgmm(xi, omega, estimator):
             f"of the average log-likelihood {lower_bounds[-1] - lower_bounds[-2]:.3g} >= "
             f"tol={estimator.tol}). Increase max_iter or tol.",
             ConvergenceWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
     return {
         "weights": weights,
