@@ -90,13 +90,9 @@ neg_trajectory_rmse_scorer = make_trajectory_scorer(metrics.trajectory_rmse)
 neg_mean_euclidean_error_scorer = make_trajectory_scorer(metrics.mean_euclidean_error)
 
 
-def _final_point_error(y_true, y_pred):
-    """Mean Euclidean distance between the last points of each trajectory pair."""
-    return float(np.mean(np.linalg.norm(np.asarray(y_true)[:, -1] - y_pred[:, -1], axis=-1)))
-
-
-#: Negative end-point error: distance between demonstrated and reproduced final points.
-neg_end_point_error_scorer = make_trajectory_scorer(_final_point_error)
+#: Negative end-point error: mean distance of the reproductions' first and last points from
+#: the demonstrations' (the paper's "task error").
+neg_end_point_error_scorer = make_trajectory_scorer(metrics.end_point_error)
 
 
 class GoldenSectionSearchCV(MetaEstimatorMixin, BaseEstimator):
