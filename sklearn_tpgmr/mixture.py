@@ -153,7 +153,8 @@ def resolve_times(times, n_steps):
     """The estimator's ``times`` parameter as validated stamps (``None``: ``linspace(0, 1)``)."""
     if times is None:
         return np.linspace(0.0, 1.0, n_steps)
-    return check_times(times, n_steps)
+    # A copy, so that the fitted times_ never aliases the user's parameter.
+    return check_times(times, n_steps).copy()
 
 
 def fit_on_demos(estimator, X, frames):
