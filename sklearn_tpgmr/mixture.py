@@ -136,7 +136,7 @@ def fit_tpgmm(
             f"log-likelihood {lower_bounds[-1] - lower_bounds[-2]:.3g} >= tol={tol}). Increase "
             "max_iter or tol.",
             ConvergenceWarning,
-            stacklevel=3,
+            stacklevel=5,  # fit_tpgmm <- fit_on_demos <- fit <- _fit_context <- caller
         )
     return {
         "weights": weights,
@@ -226,7 +226,7 @@ class TPGMM(DensityMixin, BaseEstimator):
         EM iterations run.
     lower_bound_ : float
         Average log-likelihood of the last E-step.
-    lower_bounds_ : ndarray of shape (n_iter_,)
+    lower_bounds_ : ndarray of shape (n_iter,)
         Average log-likelihood of every E-step.
     n_features_in_ : int
         Spatial features ``d`` of the demonstrations.

@@ -208,7 +208,7 @@ class MPGMM(RegressorMixin, BaseEstimator):
         EM iterations run.
     lower_bound_ : float
         Average log-likelihood of the last E-step.
-    lower_bounds_ : ndarray of shape (n_iter_,)
+    lower_bounds_ : ndarray of shape (n_iter,)
         Average log-likelihood of every E-step.
     n_features_in_ : int
         Spatial features ``d`` of the demonstrations.

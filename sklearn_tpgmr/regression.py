@@ -113,7 +113,7 @@ class TPGMR(RegressorMixin, BaseEstimator):
         EM iterations run.
     lower_bound_ : float
         Average log-likelihood of the last E-step.
-    lower_bounds_ : ndarray of shape (n_iter_,)
+    lower_bounds_ : ndarray of shape (n_iter,)
         Average log-likelihood of every E-step.
     n_features_in_ : int
         Spatial features ``d`` of the demonstrations.
@@ -402,7 +402,7 @@ class AlphaTPGMR(TPGMR):
         EM iterations run.
     lower_bound_ : float
         Average log-likelihood of the last E-step.
-    lower_bounds_ : ndarray of shape (n_iter_,)
+    lower_bounds_ : ndarray of shape (n_iter,)
         Average log-likelihood of every E-step.
     n_features_in_ : int
         Spatial features ``d`` of the demonstrations.
