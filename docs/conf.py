@@ -1,0 +1,214 @@
+"""Sphinx configuration of the sklearn_tpgmr documentation.
+
+Build with ``sphinx-build -W -b html docs docs/_build/html`` (see ``contributing.rst``).
+
+The API reference (``api.rst``) is written by this file at every build from what the package
+exports: the names in ``sklearn_tpgmr.__all__`` and in the ``__all__`` of each public submodule.
+A name added to the package appears without editing the docs; a planned one that does not exist
+yet is simply absent.
+"""
+
+import importlib
+import inspect
+import os
+import pkgutil
+import sys
+import urllib.request
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import sklearn_tpgmr
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE / "sphinxext"))
+
+# -- project -------------------------------------------------------------------------------------
+project = "sklearn-tpgmr"
+author = "sklearn_tpgmr developers"
+copyright = "sklearn_tpgmr developers, BSD-3-Clause"
+version = release = sklearn_tpgmr.__version__
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.intersphinx",
+    "sphinx.ext.mathjax",
+    "sphinx.ext.viewcode",
+    "numpydoc",
+    "sphinx_gallery.gen_gallery",
+]
+
+templates_path = ["_templates"]
+exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "**.ipynb_checkpoints"]
+default_role = "literal"
+
+# -- autodoc / autosummary / numpydoc -----------------------------------------------------------
+autosummary_generate = True
+autodoc_default_options = {"members": True, "inherited-members": True}
+autodoc_typehints = "none"
+numpydoc_show_class_members = False
+numpydoc_class_members_toctree = False
+
+# Methods the estimators inherit from scikit-learn are documented there; of those, only the ones a
+# user of these estimators calls are repeated here. The rest (metadata routing, set_output) refer
+# to scikit-learn's own pages and labels.
+_SKLEARN_METHODS_SHOWN = {"get_params", "set_params", "fit_transform", "fit_predict"}
+
+
+def _skip_sklearn_member(app, what, name, obj, skip, options):
+    module = getattr(obj, "__module__", None) or ""
+    if what == "class" and module.startswith("sklearn.") and name not in _SKLEARN_METHODS_SHOWN:
+        return True
+    return None
+
+
+def setup(app):
+    app.connect("autodoc-skip-member", _skip_sklearn_member)
+
+
+# -- HTML ---------------------------------------------------------------------------------------
+html_theme = "pydata_sphinx_theme"
+html_title = f"sklearn-tpgmr {release}"
+html_static_path = ["_static"]
+html_theme_options = {
+    "navigation_with_keys": False,
+    "show_toc_level": 2,
+    "secondary_sidebar_items": ["page-toc", "sourcelink"],
+}
+html_sidebars = {"**": ["sidebar-nav-bs"]}
+
+# -- intersphinx --------------------------------------------------------------------------------
+# Inventories are fetched at build time. On a machine without network access every fetch would
+# end in a warning (fatal under -W), so each site is probed first and only the reachable ones are
+# used; set SKLEARN_TPGMR_DOCS_OFFLINE=1 to skip the probe. Offline, links to these projects are
+# rendered as plain code.
+_INTERSPHINX = {
+    "python": "https://docs.python.org/3/",
+    "numpy": "https://numpy.org/doc/stable/",
+    "scipy": "https://docs.scipy.org/doc/scipy/",
+    "sklearn": "https://scikit-learn.org/stable/",
+    "matplotlib": "https://matplotlib.org/stable/",
+    "joblib": "https://joblib.readthedocs.io/en/stable/",
+}
+
+
+def _reachable(url, timeout=5.0):
+    try:
+        request = urllib.request.Request(url + "objects.inv", method="HEAD")
+        with urllib.request.urlopen(request, timeout=timeout):
+            return True
+    except Exception:
+        return False
+
+
+if os.environ.get("SKLEARN_TPGMR_DOCS_OFFLINE"):
+    _online = {}
+else:
+    with ThreadPoolExecutor(len(_INTERSPHINX)) as pool:
+        _online = dict(zip(_INTERSPHINX, pool.map(_reachable, _INTERSPHINX.values()), strict=True))
+intersphinx_mapping = {name: (url, None) for name, url in _INTERSPHINX.items() if _online.get(name)}
+if len(intersphinx_mapping) < len(_INTERSPHINX):
+    missing = sorted(set(_INTERSPHINX) - set(intersphinx_mapping))
+    print(f"[sklearn_tpgmr docs] intersphinx off for unreachable sites: {', '.join(missing)}")
+
+# -- sphinx-gallery -----------------------------------------------------------------------------
+sphinx_gallery_conf = {
+    "examples_dirs": "../examples",
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r"/plot_",
+    "within_subsection_order": "gallery_order.GalleryOrder",
+    "backreferences_dir": "gen_modules/backreferences",
+    "doc_module": ("sklearn_tpgmr",),
+    "reference_url": {"sklearn_tpgmr": None},
+    "remove_config_comments": True,
+    "show_memory": False,
+    "min_reported_time": 1,
+    "matplotlib_animations": False,
+}
+
+# -- the API reference, generated from the package's exports -------------------------------------
+API_PAGE = HERE / "api.rst"
+STUB_DIR = HERE / "gen_modules"
+
+_API_INTRO = """\
+.. This file is written by docs/conf.py at every build; edit conf.py, not this file.
+
+.. _api:
+
+=============
+API reference
+=============
+
+Every public name of :mod:`sklearn_tpgmr`, listed from the package's ``__all__`` and those of its
+public submodules when the documentation was built. A name is documented once, under the shortest
+path that exports it: ``sklearn_tpgmr.TPGMR`` rather than ``sklearn_tpgmr.regression.TPGMR``.
+"""
+
+
+def _public_modules(package):
+    """The package, then its public submodules (no path component starting with ``_``)."""
+    yield package
+    for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
+        if any(part.startswith("_") for part in info.name.split(".")):
+            continue
+        try:
+            yield importlib.import_module(info.name)
+        except ImportError as exc:  # an optional dependency is missing here
+            print(f"[sklearn_tpgmr docs] {info.name} left out of the API reference: {exc}")
+
+
+def _exports(module):
+    """Classes and functions a module exports, in the order of its ``__all__``."""
+    names = getattr(module, "__all__", None)
+    if names is None:
+        names = [
+            name
+            for name, obj in vars(module).items()
+            if not name.startswith("_") and getattr(obj, "__module__", None) == module.__name__
+        ]
+    for name in names:
+        obj = getattr(module, name, None)
+        if inspect.isclass(obj) or inspect.isfunction(obj):
+            yield name, obj
+
+
+def _summary(module):
+    doc = inspect.getdoc(module) or ""
+    return doc.strip().split("\n\n")[0].replace("\n", " ")
+
+
+def write_api_page():
+    """Write ``api.rst``: one section per public module with an autosummary table."""
+    modules = list(_public_modules(sklearn_tpgmr))
+    owner = {}  # id(obj) -> the module with the shortest dotted path exporting it
+    for module in sorted(modules, key=lambda m: m.__name__.count(".")):
+        for _, obj in _exports(module):
+            owner.setdefault(id(obj), module)
+    sections = []
+    for module in modules:
+        classes, functions = [], []
+        for name, obj in _exports(module):
+            if owner[id(obj)] is not module:
+                continue
+            (classes if inspect.isclass(obj) else functions).append(name)
+        if not classes and not functions:
+            continue
+        title = f":mod:`{module.__name__}`"
+        lines = [title, "=" * len(title), "", f".. automodule:: {module.__name__}"]
+        lines += ["   :no-members:", "   :no-inherited-members:", ""]
+        lines += [f".. currentmodule:: {module.__name__}", ""]
+        for template, names in (("class.rst", classes), ("function.rst", functions)):
+            if names:
+                lines += [".. autosummary::", "   :toctree: gen_modules/"]
+                lines += [f"   :template: {template}", ""]
+                lines += [*(f"   {name}" for name in names), ""]
+        sections.append("\n".join(lines))
+    text = _API_INTRO + "\n\n" + "\n\n".join(sections) + "\n"
+    if not API_PAGE.exists() or API_PAGE.read_text() != text:
+        API_PAGE.write_text(text)
+    # Stubs of names that no longer exist would be orphan pages: regenerate them all.
+    for stub in STUB_DIR.glob("*.rst"):
+        stub.unlink()
+
+
+write_api_page()
