@@ -193,9 +193,9 @@ def pocket_directions(X, frames, *, frame_indices=(0, -1)):
     >>> from sklearn_tpgmr.datasets import make_reaching
     >>> from sklearn_tpgmr.experiments import pocket_directions
     >>> data = make_reaching(noise=0.0, random_state=0)
-    >>> pocket_directions(data.X, data.frames).round(3)     # along +x out, from +y in
-    array([[ 1.,  0.],
-           [-0.,  1.]])
+    >>> pocket_directions(data.X, data.frames).round(3) + 0.0    # out along +x, in from +y
+    array([[1., 0.],
+           [0., 1.]])
     """
     local = to_local(np.asarray(X, dtype=float), np.asarray(frames, dtype=float))
     k = max(2, local.shape[1] // 8)
