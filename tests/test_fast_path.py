@@ -1,0 +1,161 @@
+"""The package's batched fast path against the plain per-step reference in ``benchmarks/``.
+
+The reference (``benchmarks/reference.py``) is the textbook algorithm with explicit loops over
+queries, steps, components and frames, in covariance form; the package works in precision form on
+stacked arrays, with everything that depends only on the model and the time stamps computed at fit
+time. Both must give the same numbers to 1e-10.
+"""
+
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import make_demos, random_frames
+from numpy.testing import assert_allclose
+
+from sklearn_tpgmr import TPGMR, AlphaTPGMR
+from sklearn_tpgmr.datasets import make_reaching
+
+# The reference lives in the repository's benchmarks/ folder, beside tests/.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks import reference as R  # noqa: E402
+
+ATOL = 1e-10
+FUSIONS = ["product", "gmr"]
+
+
+@pytest.fixture(scope="module")
+def reaching():
+    data = make_reaching(n_demos=4, n_steps=60, random_state=3)
+    return data.X, data.frames, data.times
+
+
+@pytest.fixture(scope="module")
+def queries(reaching):
+    X, F, _ = reaching
+    rng = np.random.default_rng(7)
+    return np.concatenate([F, random_frames(rng, (3, F.shape[1]), X.shape[2])])
+
+
+def _pair(reaching, fusion, **kw):
+    X, F, times = reaching
+    model = TPGMR(fusion=fusion, **kw).fit(X, F)
+    ref = R.fit_tpgmr(X, F, times, fusion=fusion, **kw)
+    return model, ref
+
+
+@pytest.mark.parametrize("fusion", FUSIONS)
+def test_em_matches_the_reference(reaching, fusion):
+    model, ref = _pair(reaching, fusion)
+    assert model.n_iter_ == ref["n_iter"]
+    assert_allclose(model.weights_, ref["weights"], rtol=0, atol=ATOL)
+    assert_allclose(model.means_, ref["means"], rtol=0, atol=ATOL)
+    assert_allclose(model.covariances_, ref["covariances"], rtol=0, atol=ATOL)
+
+
+@pytest.mark.parametrize("fusion", FUSIONS)
+def test_tpgmr_predict_matches_the_reference(reaching, queries, fusion):
+    model, ref = _pair(reaching, fusion)
+    mean, cov = model.predict(queries, return_cov=True)
+    ref_mean, ref_cov = R.predict(ref, queries)
+    assert_allclose(mean, ref_mean, rtol=0, atol=ATOL)
+    assert_allclose(cov, ref_cov, rtol=0, atol=ATOL)
+    assert_allclose(model.predict(queries), ref_mean, rtol=0, atol=ATOL)
+
+
+@pytest.mark.parametrize("fusion", FUSIONS)
+def test_frame_weights_and_other_times_match_the_reference(reaching, queries, fusion):
+    model, ref = _pair(reaching, fusion)
+    times = np.linspace(-0.1, 1.2, 23)
+    w = np.linspace(0.1, 2.0, 2 * 23).reshape(2, 23)
+    mean, cov = model.predict(queries, times=times, frame_weights=w, return_cov=True)
+    ref_mean, ref_cov = R.predict(ref, queries, times, w.T)
+    assert_allclose(mean, ref_mean, rtol=0, atol=ATOL)
+    assert_allclose(cov, ref_cov, rtol=0, atol=ATOL)
+    # One weight per frame, the same at every step.
+    mean = model.predict(queries, frame_weights=[0.3, 1.7])
+    assert_allclose(mean, R.predict(ref, queries, None, np.array([0.3, 1.7]))[0], atol=ATOL)
+
+
+@pytest.mark.parametrize("fusion", FUSIONS)
+def test_moving_frames_match_the_reference(reaching, queries, fusion):
+    model, ref = _pair(reaching, fusion)
+    T = reaching[0].shape[1]
+    moving = np.repeat(queries[:, None], T, axis=1)
+    moving[:, T // 2 :, 0, :-1, -1] += 0.2  # the start frame jumps half-way
+    mean, cov = model.predict(moving, return_cov=True)
+    ref_mean, ref_cov = R.predict(ref, moving)
+    assert_allclose(mean, ref_mean, rtol=0, atol=ATOL)
+    assert_allclose(cov, ref_cov, rtol=0, atol=ATOL)
+
+
+@pytest.mark.parametrize("fusion", FUSIONS)
+def test_three_frames_in_three_dimensions(fusion):
+    X, F = make_demos(n_demos=4, n_steps=30, n_features=3, n_frames=3, random_state=2)
+    times = np.linspace(0.0, 1.0, 30)
+    model = TPGMR(n_components=4, fusion=fusion).fit(X, F)
+    ref = R.fit_tpgmr(X, F, times, n_components=4, fusion=fusion)
+    assert_allclose(model.means_, ref["means"], rtol=0, atol=ATOL)
+    Fq = random_frames(np.random.default_rng(0), (3, 3), 3)
+    w = np.linspace(0.5, 1.5, 3 * 30).reshape(3, 30)
+    for weights in (None, w):
+        mean, cov = model.predict(Fq, return_cov=True, frame_weights=weights)
+        ref_mean, ref_cov = R.predict(ref, Fq, None, None if weights is None else weights.T)
+        assert_allclose(mean, ref_mean, rtol=0, atol=ATOL)
+        assert_allclose(cov, ref_cov, rtol=0, atol=ATOL)
+
+
+@pytest.mark.parametrize("fusion", FUSIONS)
+def test_alpha_tpgmr_with_a_given_gamma(reaching, queries, fusion):
+    X, F, times = reaching
+    kw = {"fusion": fusion, "gamma": -0.8, "smoothing_window": 5}
+    model = AlphaTPGMR(**kw).fit(X, F)
+    ref = R.fit_alpha_tpgmr(X, F, times, **kw)
+    assert_allclose(model.frame_weights_, ref["alpha"], rtol=0, atol=ATOL)
+    mean, cov = model.predict(queries, return_cov=True)
+    ref_mean, ref_cov = R.predict(ref, queries, None, R.step_weights(ref))
+    assert_allclose(mean, ref_mean, rtol=0, atol=ATOL)
+    assert_allclose(cov, ref_cov, rtol=0, atol=ATOL)
+    # Other time stamps: the weights are interpolated.
+    times = np.linspace(0.0, 1.0, 17)
+    ref_mean = R.predict(ref, queries, times, R.step_weights(ref, times))[0]
+    assert_allclose(model.predict(queries, times=times), ref_mean, rtol=0, atol=ATOL)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"fusion": "product"},
+        {
+            "fusion": "gmr",
+            "relevance": "norm",
+            "cost_weighting": "precision",
+            "smoothing_window": 1,
+        },
+    ],
+)
+def test_alpha_tpgmr_auto_gamma_matches_the_reference(kw):
+    data = make_reaching(n_demos=4, n_steps=40, random_state=5)
+    model = AlphaTPGMR(xatol=1e-3, **kw).fit(data.X, data.frames)
+    ref = R.fit_alpha_tpgmr(data.X, data.frames, data.times, xatol=1e-3, **kw)
+    assert abs(model.gamma_ - ref["gamma"]) < ATOL
+    mean, cov = model.predict(data.frames, return_cov=True)
+    ref_mean, ref_cov = R.predict(ref, data.frames, None, R.step_weights(ref))
+    assert_allclose(mean, ref_mean, rtol=0, atol=ATOL)
+    assert_allclose(cov, ref_cov, rtol=0, atol=ATOL)
+
+
+def test_pbdlib_data02_matches_the_reference(data02):
+    times = 1e-3 * np.arange(1, 201)
+    queries = data02.frames
+    for fusion in FUSIONS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            model = TPGMR(fusion=fusion, times=times).fit(data02.X, data02.frames)
+        ref = R.fit_tpgmr(data02.X, data02.frames, times, fusion=fusion)
+        mean, cov = model.predict(queries, return_cov=True)
+        ref_mean, ref_cov = R.predict(ref, queries)
+        assert_allclose(mean, ref_mean, rtol=0, atol=ATOL)
+        assert_allclose(cov, ref_cov, rtol=0, atol=ATOL)
