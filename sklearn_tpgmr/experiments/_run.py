@@ -52,7 +52,7 @@ def reproduce_reaching(
         ``X``, ``frames`` and ``times`` (as from :func:`~sklearn_tpgmr.datasets.load_pbdlib`);
         ``None`` uses ``make_reaching(random_state=0)``.
     quick : bool, default=False
-        An 11 × 11 grid and four γ values instead of 21 × 21 and six.
+        A 21 × 21 grid and four γ values instead of 41 × 41 and six.
     grid_setting : {"authors", "pbdlib"}, default="authors"
         The hyper-parameters (see :data:`SETTINGS`) of the grid, the generalisation tests and
         Fig. 4; Table I is computed for both.
@@ -103,7 +103,7 @@ def reproduce_reaching(
 
     X, frames, reversed_ = orient_like_paper(data.X, data.frames)
     estimators = reaching_estimators(data.times, grid_setting)
-    n_points = 11 if quick else 21
+    n_points = 21 if quick else 41
     done = step(3, n_total, f"Table II, extrapolation grid of {n_points} × {n_points} start frames")
     grid = extrapolation_grid(X, frames, estimators, n_points=n_points, n_jobs=n_jobs)
     done(", ".join(f"{m} {r['end_point_error_mean']:.3f} m" for m, r in grid["methods"].items()))

@@ -80,7 +80,8 @@ def reaching_estimators(times, setting="authors", *, n_components=3):
     -------
     estimators : dict of str to estimator
         Unfitted ``TPGMR``, ``AlphaTPGMR`` (``gamma="auto"``) and ``MPGMM`` (task parameters: the
-        frames' positions) under the names ``"TP-GMR"``, ``"αTP-GMR"`` and ``"mPGMM"``.
+        frames' positions; ``max_iter=300``) under the names ``"TP-GMR"``, ``"αTP-GMR"`` and
+        ``"mPGMM"``.
 
     Examples
     --------
@@ -105,7 +106,8 @@ def reaching_estimators(times, setting="authors", *, n_components=3):
             normalize_cost=s["normalize_cost"],
             **common,
         ),
-        "mPGMM": MPGMM(task_parameters="position", **common),
+        # The PGMM's EM needs up to ~140 iterations on some leave-one-out folds of make_reaching.
+        "mPGMM": MPGMM(task_parameters="position", max_iter=300, **common),
     }
 
 

@@ -1,0 +1,172 @@
+"""Command line: ``python -m sklearn_tpgmr reproduce [reaching] [--data PATH.mat] [--out DIR]``.
+
+``reproduce`` runs one of the paper's experiments (registered in :data:`TASKS`), prints its
+tables beside the paper's figures, and writes ``results.json`` and PNG figures to ``--out``.
+"""
+
+import argparse
+import sys
+import textwrap
+import time
+import warnings
+from collections import Counter
+from pathlib import Path
+
+from . import __version__
+
+
+def _say(message):
+    """Progress and notes go to stderr, so stdout holds only the tables."""
+    print(message, file=sys.stderr, flush=True)
+
+
+def _figures_available():
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _reproduce_reaching(args):
+    from .datasets import load_pbdlib
+    from .experiments import (
+        SETTINGS,
+        generalisation_text,
+        reproduce_reaching,
+        results_to_json,
+        table_i_text,
+        table_ii_text,
+    )
+
+    start = time.perf_counter()
+    if args.data is None:
+        data, source = None, "make_reaching(random_state=0), the package's generated reaching task"
+    else:
+        try:
+            data = load_pbdlib(args.data)
+        except (FileNotFoundError, ValueError) as exc:
+            _say(f"error: --data: {exc}")
+            return 2
+        source = str(args.data)
+    print(f"Reaching task (Sena, Michael and Howard, IROS 2019, section V) on {source}.")
+    for name, s in SETTINGS.items():
+        print(f"  setting {name!r}: {s['description']}")
+    print("  Tables II and the figures use the 'authors' setting.\n")
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = reproduce_reaching(
+            data, quick=args.quick, n_jobs=args.n_jobs, progress=_say, source=source
+        )
+    counts = Counter(
+        f"{w.category.__name__}: {str(w.message).split('(')[0].strip()}" for w in caught
+    )
+    for message, n in counts.items():
+        _say(f"note: {n} × {message}")
+
+    if results["data"]["reversed_for_grid"]:
+        print(
+            "The demonstrations start at the fixed frame (PbDlib's Data02 layout): they were "
+            "reversed in time for the grid, the generalisation tests and Fig. 4, so that the "
+            "fixed frame is the goal as in the paper.\n"
+        )
+    print(table_i_text(results["table_i"]), end="\n\n")
+    print(table_ii_text(results["table_ii"]), end="\n\n")
+    print(generalisation_text(results["generalisation"]), end="\n\n")
+    alpha = results["alpha_vs_gamma"]
+    print(f"Fig. 4: αTP-GMR fitted on all demonstrations chose γ = {alpha['fitted_gamma']:.3f}.\n")
+    print("Where and why these figures differ from the paper's:")
+    for note in results["differences"]:
+        print(textwrap.fill(note, width=100, initial_indent="- ", subsequent_indent="  "))
+    print()
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    json_path = results_to_json(results, out / "results.json")
+    print(f"Results: {json_path}")
+    if args.no_figures:
+        pass
+    elif not _figures_available():
+        print(
+            'Figures skipped: matplotlib is not installed; pip install "sklearn-tpgmr[plot]" '
+            '(or pip install ".[plot]" in a checkout) to get them.'
+        )
+    else:
+        from .plotting import save_reaching_figures
+
+        t0 = time.perf_counter()
+        _say("[figures] drawing ...")
+        paths = save_reaching_figures(results, out)
+        _say(f"[figures] done in {time.perf_counter() - t0:.1f} s")
+        for name, caption in _CAPTIONS.items():
+            if name in paths:
+                print(f"Figure: {paths[name]}  {caption}")
+    _say(f"total {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+_CAPTIONS = {
+    "demonstrations": "demonstrations with start (red) and goal (blue) frames, and in each frame",
+    "loo_reproductions": "leave-one-out reproductions of every demonstration (Table I)",
+    "grid_maps": "extrapolation grid: path length, end-point error, constraint error (Fig. 5)",
+    "grid_samples": "a sample of the grid's trajectories per method",
+    "generalisation": "rotated goal / start frames (Fig. 6)",
+    "alpha_vs_gamma": "frame weights over time for several γ (Fig. 4)",
+}
+
+# Experiments ``reproduce`` can run: name -> (function of the parsed arguments, help text).
+TASKS = {
+    "reaching": (_reproduce_reaching, "the reaching task: Tables I and II, Fig. 4-6 (default)"),
+}
+
+
+def build_parser():
+    """The argument parser of the ``sklearn-tpgmr`` command."""
+    parser = argparse.ArgumentParser(
+        prog="sklearn-tpgmr",
+        description="Task-parameterised movement learning (TP-GMR, αTP-GMR, mPGMM): reproduce "
+        "the experiments of Sena, Michael and Howard, IROS 2019.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="command")
+    reproduce = commands.add_parser(
+        "reproduce",
+        help="run one of the paper's experiments and print its tables beside the paper's",
+        description="Run one of the paper's experiments, print its tables beside the paper's, "
+        "and write results.json and PNG figures to --out. Tasks: "
+        + "; ".join(f"{k}: {v[1]}" for k, v in TASKS.items()),
+    )
+    reproduce.add_argument(
+        "task", nargs="?", default="reaching", choices=sorted(TASKS), help="default: reaching"
+    )
+    reproduce.add_argument(
+        "--data",
+        metavar="PATH.mat",
+        help="PbDlib reaching data (Data02.mat reproduces the paper); default: make_reaching",
+    )
+    reproduce.add_argument(
+        "--out", metavar="DIR", default="tpgmr-reproduction", help="output folder (created)"
+    )
+    reproduce.add_argument(
+        "--quick",
+        action="store_true",
+        help="coarser grid (21 × 21 instead of 41 × 41) and fewer γ values",
+    )
+    reproduce.add_argument(
+        "--n-jobs", type=int, default=None, metavar="N", help="parallel fits through joblib"
+    )
+    reproduce.add_argument("--no-figures", action="store_true", help="tables and JSON only")
+    return parser
+
+
+def main(argv=None):
+    """Entry point of ``python -m sklearn_tpgmr`` and of the ``sklearn-tpgmr`` script."""
+    args = build_parser().parse_args(argv)
+    if args.command == "reproduce":
+        return TASKS[args.task][0](args)
+    return 2  # argparse rejects unknown commands before this
+
+
+if __name__ == "__main__":
+    sys.exit(main())
