@@ -57,6 +57,13 @@ def _draw_frames(ax, frames, pockets, size, *, frame_indices=(0, -1)):
             _draw_pocket(ax, situation[j], d, color, size)
 
 
+def _demo_colors(n):
+    """Distinct colours for demonstrations, avoiding the frames' red and blue."""
+    from matplotlib import colormaps
+
+    return colormaps["Dark2"](np.arange(n) % 8)
+
+
 def _marker_size(X):
     X = np.asarray(X)
     return 0.06 * float(np.ptp(X.reshape(-1, X.shape[-1]), axis=0).max())
@@ -82,18 +89,19 @@ def plot_demonstrations(X, frames, pockets):
     fig = _figure(figsize=(13, 4.4), layout="constrained")
     axes = fig.subplots(1, 3)
     size = _marker_size(X)
+    colors = _demo_colors(len(X))
     for m, demo in enumerate(X):
-        axes[0].plot(*demo.T, color="0.3", lw=1.2)
+        axes[0].plot(*demo.T, color=colors[m], lw=1.4)
         axes[0].annotate(str(m + 1), demo[0], textcoords="offset points", xytext=(4, 4), size=8)
     _draw_frames(axes[0], frames, pockets, size)
-    axes[0].set_title("Demonstrations: start frames (red), goal (blue)")
+    axes[0].set_title("Demonstrations (numbered): start frames red, goal blue")
     local = to_local(X, frames)
     for ax, j, name, color in (
         (axes[1], 0, "start", START_COLOR),
         (axes[2], -1, "goal", GOAL_COLOR),
     ):
-        for demo in local[:, :, j]:
-            ax.plot(*demo.T, color="0.3", lw=1.0)
+        for demo, c in zip(local[:, :, j], colors, strict=True):
+            ax.plot(*demo.T, color=c, lw=1.2)
         ax.plot(0, 0, "o", color=color)
         ax.set_title(f"In the {name} frame's coordinates")
         ax.set_xlabel("local x")
