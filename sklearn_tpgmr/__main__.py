@@ -52,7 +52,7 @@ def _reproduce_reaching(args):
     print(f"Reaching task (Sena, Michael and Howard, IROS 2019, section V) on {source}.")
     for name, s in SETTINGS.items():
         print(f"  setting {name!r}: {s['description']}")
-    print("  Tables II and the figures use the 'authors' setting.\n")
+    print("  Table II, the generalisation tests, Fig. 4 and the figures use 'authors'.\n")
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -120,7 +120,7 @@ def table_ii_text(grid, *, paper=_paper.TABLE_II):
     n = len(grid["x"])
     side = grid["x"][-1] - grid["x"][0]
     title = (
-        f"Table II: extrapolation grid, {n} × {n} start frames over {side:g} × {side:g} "
+        f"Table II: extrapolation grid, {n} × {n} start frames over {side:g} m × {side:g} m "
         f"centred on ({(grid['x'][0] + grid['x'][-1]) / 2:g}, "
         f"{(grid['y'][0] + grid['y'][-1]) / 2:g}), goal fixed; mean ± std over the grid."
     )
