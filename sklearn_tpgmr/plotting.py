@@ -133,6 +133,9 @@ def plot_reproductions(X, frames, reproductions, pockets, *, errors=None):
     fig = _figure(figsize=(4.3 * len(names), 4.4), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(names), sharex=True, sharey=True))
     size = _marker_size(X)
+    flat = np.asarray(X).reshape(-1, 2)
+    margin = 0.3 * np.ptp(flat, axis=0).max()
+    lo, hi = flat.min(axis=0) - margin, flat.max(axis=0) + margin
     for ax, name, color in zip(axes, names, METHOD_COLORS, strict=False):
         for m, (demo, rep) in enumerate(zip(X, reproductions[name], strict=True)):
             ax.plot(
@@ -143,10 +146,15 @@ def plot_reproductions(X, frames, reproductions, pockets, *, errors=None):
             )
         _draw_frames(ax, frames, pockets, size)
         title = name if errors is None else f"{name}\n{errors[name]}"
+        if np.any((reproductions[name] < lo) | (reproductions[name] > hi)):
+            title += " (clipped)"
         ax.set_title(title)
         ax.set_aspect("equal", adjustable="box")
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
+    # Frame the demonstrations: a reproduction that flies off must not shrink the others.
+    axes[0].set_xlim(lo[0], hi[0])
+    axes[0].set_ylim(lo[1], hi[1])
     fig.suptitle("Leave-one-out: each demonstration reproduced by a model fitted on the others")
     return fig
 
