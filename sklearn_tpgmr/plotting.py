@@ -308,7 +308,7 @@ def plot_alpha_vs_gamma(result):
     """
     from matplotlib.colors import to_rgb
 
-    fig = _figure(figsize=(8, 4.5), layout="constrained")
+    fig = _figure(figsize=(9.5, 4.5), layout="constrained")
     ax = fig.subplots()
     t = result["times"]
     gammas = result["gammas"]
@@ -329,7 +329,7 @@ def plot_alpha_vs_gamma(result):
     ax.set_ylabel("frame weight α")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncol=2)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(
         "Frame weights: start frame (red) hands over to goal frame (blue); steeper as |γ| grows"
     )
