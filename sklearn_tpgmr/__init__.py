@@ -5,10 +5,20 @@ mPGMM baseline, as scikit-learn estimators that take task frames through ``fit(X
 ``predict(frames)``.
 """
 
+from .adapters import SawyerTrajectoryAdapter
+from .compose import TransformedTrajectoryRegressor
 from .mixture import TPGMM
 from .pgmm import MPGMM
-from .regression import AlphaTPGMR, TPGMR
+from .regression import TPGMR, AlphaTPGMR
 
 __version__ = "0.1.0"
 
-__all__ = ["AlphaTPGMR", "MPGMM", "TPGMM", "TPGMR", "__version__"]
+__all__ = [
+    "AlphaTPGMR",
+    "MPGMM",
+    "SawyerTrajectoryAdapter",
+    "TPGMM",
+    "TPGMR",
+    "TransformedTrajectoryRegressor",
+    "__version__",
+]

@@ -1,6 +1,7 @@
 """Data sets: PbDlib's reaching data, and generators the package ships."""
 
+from ._horticulture import load_horticulture, make_horticulture
 from ._pbdlib import load_pbdlib
 from ._reaching import make_reaching
 
-__all__ = ["load_pbdlib", "make_reaching"]
+__all__ = ["load_horticulture", "load_pbdlib", "make_horticulture", "make_reaching"]
