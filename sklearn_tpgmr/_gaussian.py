@@ -169,3 +169,103 @@ def gmr(log_priors, means, covs, x_in, n_in=1, return_cov=True):
     mean_k, cov_k, log_marg = condition(means, covs, np.asarray(x_in)[..., None, :], n_in)
     resp = responsibilities(log_priors + log_marg)
     return mix_moments(resp, mean_k, cov_k if return_cov else None)
+
+
+# -- small matrices stored entry by entry -------------------------------------------------------
+# The reproduction solves millions of tiny (d x d, d = 2 or 3) systems. LAPACK's batched calls
+# cost ~10 us per call plus ~0.1 us per matrix; with the entries of the matrices as separate
+# arrays ("structure of arrays", matrix axes first) an unrolled Cholesky is a few dozen
+# element-wise operations over the whole batch, each of them vectorised. The loops below run over
+# the matrix indices (at most d^3 / 6 steps), never over data.
+_SOA_MAX_DIM = 8
+
+
+def cholesky_soa(M, name="covariance"):
+    """Lower Cholesky factors of SPD matrices stored entry by entry.
+
+    Parameters
+    ----------
+    M : ndarray of shape (d, d, ...)
+        ``M[i, j]`` holds entry ``(i, j)`` of every matrix (any batch shape, views welcome); only
+        the lower triangle is read.
+    name : str, default="covariance"
+        What the matrices are, for the error message.
+
+    Returns
+    -------
+    L : list of lists of ndarray
+        ``L[i][j]`` (``j <= i``) is entry ``(i, j)`` of the factors.
+    """
+    d = M.shape[0]
+    L = [[None] * (i + 1) for i in range(d)]
+    for j in range(d):
+        pivot = M[j, j]
+        for k in range(j):
+            pivot = pivot - L[j][k] * L[j][k]
+        if not np.all(pivot > 0):
+            raise ValueError(
+                f"a {name} matrix is not symmetric positive definite; increase reg_covar, or "
+                "check for duplicated or constant features."
+            )
+        L[j][j] = np.sqrt(pivot)
+        for i in range(j + 1, d):
+            s = M[i, j]
+            for k in range(j):
+                s = s - L[i][k] * L[j][k]
+            L[i][j] = s / L[j][j]
+    return L
+
+
+def solve_soa(L, rhs):
+    """Solve ``L L^T x = rhs`` with factors from :func:`cholesky_soa`.
+
+    Parameters
+    ----------
+    L : list of lists of ndarray
+    rhs : ndarray of shape (d, ...)
+        ``rhs[i]`` is entry ``i`` of every right-hand side; it broadcasts against ``L``'s
+        entries (an extra axis holds several right-hand sides at once).
+
+    Returns
+    -------
+    x : list of ndarray
+        ``x[i]`` is entry ``i`` of the solutions.
+    """
+    d = len(L)
+    y = [None] * d
+    for i in range(d):
+        s = rhs[i]
+        for k in range(i):
+            s = s - L[i][k] * y[k]
+        y[i] = s / L[i][i]
+    x = [None] * d
+    for i in reversed(range(d)):
+        s = y[i]
+        for k in range(i + 1, d):
+            s = s - L[k][i] * x[k]
+        x[i] = s / L[i][i]
+    return x
+
+
+def inv_soa(L):
+    """Inverses ``(L L^T)^{-1}`` entry by entry, as an ndarray of shape (d, d, ...)."""
+    d = len(L)
+    # W = L^{-1} (lower triangular), then the inverse is W^T W.
+    W = [[None] * (i + 1) for i in range(d)]
+    for j in range(d):
+        W[j][j] = 1.0 / L[j][j]
+        for i in range(j + 1, d):
+            s = L[i][j] * W[j][j]
+            for k in range(j + 1, i):
+                s = s + L[i][k] * W[k][j]
+            W[i][j] = -s / L[i][i]
+    shape = np.broadcast_shapes(*(W[i][j].shape for i in range(d) for j in range(i + 1)))
+    out = np.empty((d, d) + shape)
+    for i in range(d):
+        for j in range(i + 1):
+            s = W[i][i] * W[i][j]
+            for k in range(i + 1, d):
+                s = s + W[k][i] * W[k][j]
+            out[i, j] = s
+            out[j, i] = out[i, j]
+    return out

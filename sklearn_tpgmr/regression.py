@@ -33,39 +33,169 @@ from .relevance import (
 __all__ = ["TPGMR", "AlphaTPGMR"]
 
 
-def _with_time(frames):
-    """Time-augmented ``A^{-1}`` and ``b`` (time block 1 and 0, paper eq. 11-12)."""
+def _inverse_frames(frames):
+    """``B = A^{-1}`` and ``c = A^{-1} b`` of validated homogeneous frames ``(..., d+1, d+1)``."""
     A, b = split(frames)
-    d = A.shape[-1]
-    A_inv = np.zeros(A.shape[:-2] + (d + 1, d + 1))
-    A_inv[..., 0, 0] = 1.0
-    A_inv[..., 1:, 1:] = np.linalg.inv(A)
-    b_full = np.concatenate([np.zeros(b.shape[:-1] + (1,)), b], axis=-1)
-    return A_inv, b_full
+    if A.shape[-1] == 2:
+        # The adjugate: a handful of element-wise operations instead of a batched LAPACK call.
+        B = np.empty_like(A)
+        B[..., 0, 0] = A[..., 1, 1]
+        B[..., 1, 1] = A[..., 0, 0]
+        B[..., 0, 1] = -A[..., 0, 1]
+        B[..., 1, 0] = -A[..., 1, 0]
+        B /= (A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0])[..., None, None]
+    else:
+        B = np.linalg.inv(A)
+    return B, (B @ b[..., None])[..., 0]
 
 
-def _move_precisions(A_inv, b, precisions, means):
-    """Precision and information vector of ``N(A μ + b, A Σ A^T)`` from those of ``N(μ, Σ)``.
+# Reproduction works on the precision form of the Gaussians, with the entries of the small
+# matrices as separate arrays (see ``_gaussian.cholesky_soa``). Moving a Gaussian by a frame is
+# linear in its precision Λ and information vector η = Λ μ, so it is a matrix product of the
+# model's parameters (computed once at fit) with coefficients built from the frame alone.
+#
+# fusion="product": a component in one frame over [t, x] is held as
+#   θ = [Λ_tt, η_t, vec(Λ_xx) (d*d, row-major), then (η_x[a], Λ_xt[a]) for a = 0 .. d-1];
+# with B = A^{-1} and c = B b, the moved component (precision Ã^{-T} Λ Ã^{-1}, Ã = diag(1, A))
+# has Λ'_tt = Λ_tt, η'_t = η_t + Λ_tx c, Λ'_xx = B^T Λ_xx B, η'_x = B^T (η_x + Λ_xx c) and
+# Λ'_xt = B^T Λ_xt. Conditioning on t needs no inverse of the joint precision: with
+# [u, v] = Λ_xx^{-1} [η_x, Λ_xt], the conditional mean is u - v t, its covariance Λ_xx^{-1}, and
+# the time marginal has precision s = Λ_tt - Λ_tx v and mean (η_t - Λ_tx u) / s.
+#
+# fusion="gmr": each frame's GMR output at a step is held as [vec(Π) (d*d), n = Π m (d)]; the
+# moved one is [vec(B^T Π B), B^T (n + Π c)].
 
-    ``Λ' = A^{-T} Λ A^{-1}`` and ``Λ'(A μ + b) = A^{-T}(Λ μ + Λ A^{-1} b)``; inputs broadcast.
+
+def _product_parameters(precisions, means):
+    """θ of every component in every frame, ``(P, 2 + d*d + 2*d, K)``."""
+    K, P, D = means.shape
+    d = D - 1
+    n = 2 + d * d
+    prec = np.transpose(precisions, (1, 2, 3, 0))  # (P, D, D, K)
+    eta = np.einsum("kpij,kpj->pik", precisions, means)  # (P, D, K)
+    theta = np.empty((P, n + 2 * d, K))
+    theta[:, 0] = prec[:, 0, 0]
+    theta[:, 1] = eta[:, 0]
+    theta[:, 2:n] = prec[:, 1:, 1:].reshape(P, d * d, K)
+    theta[:, n::2] = eta[:, 1:]
+    theta[:, n + 1 :: 2] = prec[:, 1:, 0]
+    return theta
+
+
+def _product_coefficients(B, c):
+    """Linear maps ``θ -> θ'`` of components moved by frames, ``(..., E, E)`` from B, c."""
+    d = B.shape[-1]
+    n = 2 + d * d
+    lead = B.shape[:-2]
+    Bt = np.swapaxes(B, -1, -2)
+    C = np.zeros(lead + (n + 2 * d, n + 2 * d))
+    C[..., 0, 0] = 1.0
+    C[..., 1, 1] = 1.0
+    C[..., 1, n + 1 :: 2] = c
+    C[..., 2:n, 2:n] = np.einsum("...ca,...eb->...abce", B, B).reshape(lead + (d * d, d * d))
+    C[..., n::2, n::2] = Bt
+    C[..., n::2, 2:n] = (Bt[..., :, :, None] * c[..., None, None, :]).reshape(lead + (d, d * d))
+    C[..., n + 1 :: 2, n + 1 :: 2] = Bt
+    return C
+
+
+def _gmr_coefficients(B, c):
+    """Linear maps of frame GMR outputs moved by frames, ``(Q, S, E, P, E)`` from (Q, S, P, ...)."""
+    d = B.shape[-1]
+    n = d * d
+    Q, S, P = B.shape[:3]
+    C = np.zeros((Q, S, n + d, P, n + d))
+    C[:, :, :n, :, :n] = np.einsum("...pca,...peb->...abpce", B, B).reshape(Q, S, n, P, n)
+    C[:, :, n:, :, n:] = np.einsum("...pca->...apc", B)
+    C[:, :, n:, :, :n] = np.einsum("...pca,...pe->...apce", B, c).reshape(Q, S, d, P, n)
+    return C
+
+
+def _mix(e, den, mean_k, cov_k, times, d):
+    """Moment-matched mixture of the per-component conditionals ``m_k(t) = u_k - v_k t``.
+
+    ``e`` (Q, K, T) are unnormalised responsibilities with sum ``den`` (Q, T); ``mean_k`` is
+    ``(u, v)`` with entries (d, Q, K, S); ``cov_k`` (d, d, Q, K, S) or None. S is 1 or T.
     """
-    A_inv_T = np.swapaxes(A_inv, -1, -2)
-    lam = A_inv_T @ precisions @ A_inv
-    local_b = np.einsum("...ij,...j->...i", A_inv, b)
-    eta = np.einsum(
-        "...ij,...j->...i", A_inv_T, np.einsum("...ij,...j->...i", precisions, means + local_b)
-    )
-    return G.symmetrize(lam), eta
-
-
-def _fuse(lam, eta, weights):
-    """Weighted sum over the frame axis (-3 of ``lam``), then the Gaussian it defines."""
-    if weights is not None:
-        lam = lam * weights[..., None, None]
-        eta = eta * weights[..., None]
-    cov = G.inv_spd(G.symmetrize(lam.sum(axis=-3)), "product precision")
-    mean = np.einsum("...ij,...j->...i", cov, eta.sum(axis=-2))
+    u, v = mean_k
+    if u.shape[-1] == 1:
+        # Static per-component Gaussians: one small matrix product per query for the means.
+        uv = np.concatenate([u[..., 0], v[..., 0]]).transpose(1, 2, 0)  # (Q, K, 2d)
+        num = np.matmul(np.swapaxes(e, 1, 2), uv)  # (Q, T, 2d)
+        mean = (num[..., :d] - times[:, None] * num[..., d:]) / den[..., None]
+    else:
+        mean = np.moveaxis(np.sum(e * (u - v * times), axis=2) / den, 0, -1)
+    if cov_k is None:
+        return mean, None
+    r = e / den[:, None]
+    dev = [u[a] - v[a] * times - mean[:, None, :, a] for a in range(d)]  # (Q, K, T) each
+    cov = np.empty(mean.shape + (d,))
+    for a in range(d):
+        for b in range(a + 1):
+            cov[..., a, b] = np.sum(r * (cov_k[a, b] + dev[a] * dev[b]), axis=1)
+            cov[..., b, a] = cov[..., a, b]
     return mean, cov
+
+
+def _fuse_product(moved, log_weights, times, weights, return_cov):
+    """Weighted product over frames of moved components, then GMR on time (fusion="product").
+
+    ``moved`` (P, Q, S, E, K); ``weights`` None or (S_w, P). Returns means (Q, T, d) and
+    covariances (Q, T, d, d) or None.
+    """
+    P, Q, S, E, K = moved.shape
+    d = int(round(np.sqrt(E - 1))) - 1
+    n = 2 + d * d
+    if S == 1:
+        flat = moved.reshape(P, Q * E * K)
+        if weights is None:
+            fused = flat.sum(axis=0)[:, None]
+        else:
+            fused = flat.T @ weights.T
+        fused = fused.reshape(Q, E, K, -1)
+    else:
+        w = np.ones((1, P)) if weights is None else weights
+        fused = np.einsum("pqtek,tp->qekt", moved, np.broadcast_to(w, (S, P)))
+    F = np.moveaxis(fused, 1, 0)  # (E, Q, K, S)
+    L = G.cholesky_soa(F[2:n].reshape((d, d) + F.shape[1:]), "product precision")
+    rhs = F[n:].reshape((d, 2) + F.shape[1:])  # rhs[a] = (η_x[a], Λ_xt[a])
+    x = G.solve_soa(L, rhs)
+    u = np.stack([xa[0] for xa in x])  # (d, Q, K, S)
+    v = np.stack([xa[1] for xa in x])
+    lam_xt = rhs[:, 1]
+    schur = F[0] - np.sum(lam_xt * v, axis=0)  # precision of the time marginal
+    if not np.all(schur > 0):
+        raise ValueError(
+            "a product precision matrix is not symmetric positive definite; increase reg_covar, "
+            "or check for duplicated or constant features."
+        )
+    z = times - (F[1] - np.sum(lam_xt * u, axis=0)) / schur  # (Q, K, T)
+    log_r = (log_weights[:, None] + 0.5 * np.log(schur)) - 0.5 * schur * (z * z)
+    e = np.exp(log_r - np.max(log_r, axis=1, keepdims=True))
+    den = np.sum(e, axis=1)
+    cov_k = G.inv_soa(L) if return_cov else None
+    return _mix(e, den, (u, v), cov_k, times, d)
+
+
+def _fuse_gmr(moved, weights, return_cov):
+    """Weighted product over frames of the frames' moved GMR outputs (fusion="gmr")."""
+    C, table = moved  # (Q, S, E, P, E), (P, E, T)
+    Q, S, E, P = C.shape[:4]
+    T = table.shape[-1]
+    d = int(round((np.sqrt(4 * E + 1) - 1) / 2))
+    n = d * d
+    if weights is not None:
+        table = table * weights.T[:, None, :]
+    if S == 1:
+        fused = (C.reshape(Q * E, P * E) @ table.reshape(P * E, T)).reshape(Q, E, T)
+    else:
+        fused = np.einsum("qtepf,pft->qet", C, table)
+    F = np.moveaxis(fused, 1, 0)  # (E, Q, T)
+    L = G.cholesky_soa(F[:n].reshape((d, d) + F.shape[1:]), "product precision")
+    mean = np.stack(G.solve_soa(L, F[n:]), axis=-1)
+    if not return_cov:
+        return mean, None
+    return mean, np.moveaxis(G.inv_soa(L), (0, 1), (-2, -1))
 
 
 class TPGMR(RegressorMixin, BaseEstimator):
@@ -200,19 +330,27 @@ class TPGMR(RegressorMixin, BaseEstimator):
 
     def _prepare_reproduction(self):
         """Everything that depends only on the model and the time stamps, computed once."""
-        self._precisions_ = G.inv_spd(self.covariances_)
+        self._precisions_ = G.symmetrize(G.inv_spd(self.covariances_))
         self._log_weights_ = np.log(self.weights_)
-        if self.fusion == "gmr":
+        if self.fusion == "product":
+            self._theta_ = _product_parameters(self._precisions_, self.means_)
+        else:
             self._frame_gmr_ = self._frame_gmr(self.times_)
 
     def _frame_gmr(self, times):
-        """GMR on time inside each frame: local means ``(P, T, d)`` and precisions."""
+        """GMR on time inside each frame, as ``[vec(Π), Π m]`` per step: ``(P, d*d + d, T)``.
+
+        ``m`` and ``Π`` are the mean and the precision of the frame's GMR output (its covariance
+        plus ``reg_covar``) at each of ``times``.
+        """
         means = np.swapaxes(self.means_, 0, 1)[:, None]  # (P, 1, K, D)
         covs = np.swapaxes(self.covariances_, 0, 1)[:, None]
         mean, cov = G.gmr(self._log_weights_, means, covs, times[None, :, None])
         cov = cov + self.reg_covar * np.eye(cov.shape[-1])
-        precision = G.inv_spd(cov, "frame GMR covariance")
-        return mean, precision
+        precision = G.symmetrize(G.inv_spd(cov, "frame GMR covariance"))  # (P, T, d, d)
+        P, T, d = mean.shape
+        info = np.einsum("ptij,ptj->pit", precision, mean)
+        return np.concatenate([precision.reshape(P, T, d * d).transpose(0, 2, 1), info], axis=1)
 
     # -- reproduction ----------------------------------------------------------------------
     def _step_weights(self, times):
@@ -220,40 +358,29 @@ class TPGMR(RegressorMixin, BaseEstimator):
         return None
 
     def _move(self, frames, times):
-        """Frames' precisions and information vectors of the moved local models.
+        """The local models moved by validated frames ``(Q, [S,] P, ...)``.
 
         The part of the reproduction that does not depend on frame weights: for ``"product"``
-        the components in each new frame, ``(Q, S, K, P, D, D)``; for ``"gmr"`` each frame's GMR
-        output at every step, ``(Q, T, P, d, d)``. ``frames`` are validated, ``(Q, [S,] P, ...)``.
+        the parameters of every component in every new frame, ``(P, Q, S, E, K)``; for
+        ``"gmr"`` the linear maps of the frames, ``(Q, S, E, P, E)``, with the frames' GMR
+        outputs at ``times`` (S is 1 for static frames, else the number of steps).
         """
         if frames.ndim == 4:
             frames = frames[:, None]
+        B, c = _inverse_frames(frames)  # (Q, S, P, d, d), (Q, S, P, d)
         if self.fusion == "product":
-            A_inv, b = _with_time(frames)  # (Q, S, P, D, D), (Q, S, P, D)
-            # Components on axis 2, frames on axis 3: (Q, S, K, P, ...).
-            return _move_precisions(
-                A_inv[:, :, None], b[:, :, None], self._precisions_, self.means_
-            )
-        if times is self.times_:
-            frame_mean, frame_prec = self._frame_gmr_
-        else:
-            frame_mean, frame_prec = self._frame_gmr(times)
-        A, b = split(frames)
-        return _move_precisions(
-            np.linalg.inv(A), b, np.swapaxes(frame_prec, 0, 1), np.swapaxes(frame_mean, 0, 1)
-        )
+            C = _product_coefficients(np.moveaxis(B, 2, 0), np.moveaxis(c, 2, 0))
+            P, Q, S, E = C.shape[:4]
+            moved = np.matmul(C.reshape(P, Q * S * E, E), self._theta_)
+            return moved.reshape(P, Q, S, E, -1)
+        table = self._frame_gmr_ if times is self.times_ else self._frame_gmr(times)
+        return _gmr_coefficients(B, c), table
 
     def _fuse_moved(self, moved, times, weights, return_cov):
         """Weighted product over frames of moved models, then (``"product"``) GMR on time."""
-        lam, eta = moved
         if self.fusion == "product":
-            w = None if weights is None else weights[:, None, :]  # (S_w, 1, P)
-            mean_k, cov_k = _fuse(lam, eta, w)  # (Q, S, K, D)
-            return G.gmr(
-                self._log_weights_, mean_k, cov_k, times[None, :, None], return_cov=return_cov
-            )
-        mean, cov = _fuse(lam, eta, weights)
-        return mean, (cov if return_cov else None)
+            return _fuse_product(moved, self._log_weights_, times, weights, return_cov)
+        return _fuse_gmr(moved, weights, return_cov)
 
     def _reproduce(self, frames, times, weights, return_cov):
         """Means ``(Q, T, d)`` (and covariances) for validated frames."""

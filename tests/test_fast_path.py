@@ -137,14 +137,27 @@ def test_alpha_tpgmr_with_a_given_gamma(reaching, queries, fusion):
     ],
 )
 def test_alpha_tpgmr_auto_gamma_matches_the_reference(kw):
+    # The search is scipy's bounded Brent method on both sides; where a minimum is flat its end
+    # point moves by ~sqrt(round-off), so what must agree to 1e-10 is the cost at every γ the
+    # search evaluated, and the reproduction with the γ it chose.
     data = make_reaching(n_demos=4, n_steps=40, random_state=5)
     model = AlphaTPGMR(xatol=1e-3, **kw).fit(data.X, data.frames)
-    ref = R.fit_alpha_tpgmr(data.X, data.frames, data.times, xatol=1e-3, **kw)
-    assert abs(model.gamma_ - ref["gamma"]) < ATOL
+    ref = R.fit_alpha_tpgmr(data.X, data.frames, data.times, gamma=model.gamma_, **kw)
+    P = data.frames.shape[1]
+    log_m = R.log_relevance(R.relevance_covariances(ref["local"]), kw.get("relevance", "det"))
+    window = kw.get("smoothing_window", 11)
+    for gamma, cost in zip(model.gamma_search_["gamma"], model.gamma_search_["cost"], strict=True):
+        w = P * R.frame_weights(log_m, gamma, window).T
+        mean, cov = R.predict(ref, data.frames, None, w)
+        ref_cost = R.trajectory_cost(data.X, mean, cov, kw.get("cost_weighting", "covariance"))
+        assert cost == pytest.approx(ref_cost, rel=ATOL, abs=0)
     mean, cov = model.predict(data.frames, return_cov=True)
     ref_mean, ref_cov = R.predict(ref, data.frames, None, R.step_weights(ref))
     assert_allclose(mean, ref_mean, rtol=0, atol=ATOL)
     assert_allclose(cov, ref_cov, rtol=0, atol=ATOL)
+    # The reference's own search ends at the same γ up to its tolerance.
+    ref_auto = R.fit_alpha_tpgmr(data.X, data.frames, data.times, xatol=1e-3, **kw)
+    assert abs(ref_auto["gamma"] - model.gamma_) < 1e-3
 
 
 def test_pbdlib_data02_matches_the_reference(data02):
