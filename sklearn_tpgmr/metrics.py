@@ -10,6 +10,7 @@ trajectories of that trajectory's figure, or with ``per_trajectory=True`` the fi
   error of :func:`constraint_error` with boxes from :func:`constraint_boxes`.
 """
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -300,7 +301,7 @@ def constraint_boxes(X, frames, *, n_points=10, frame_indices=(0, -1), margin=0.
         raise ValueError(
             f"n_points must be between 1 and the {X.shape[1]} steps of X; found {n_points}."
         )
-    if not np.isfinite(margin) or margin < 0:
+    if isinstance(margin, bool) or not isinstance(margin, numbers.Real) or not 0 <= margin < np.inf:
         raise ValueError(f"margin must be a finite float >= 0; found {margin!r}.")
     start, goal = _check_frame_indices(frame_indices, frames.shape[-3])
     local = to_local(X, frames)  # (n_demos, n_steps, n_frames, d)

@@ -201,6 +201,16 @@ def test_orient_like_paper_reverses_only_the_data02_layout(reaching):
         ),
         (lambda d: leave_one_out(d.X[:1], d.frames[:1], {"t": TPGMR()}), ValueError, "X"),
         (lambda d: reaching_estimators(d.times, "matlab"), ValueError, "setting"),
+        (
+            lambda d: extrapolation_grid(d.X, d.frames, {"t": TPGMR()}, n_points=1),
+            ValueError,
+            "n_points",
+        ),
+        (
+            lambda d: extrapolation_grid(d.X, d.frames, {"t": TPGMR()}, extent=-1.0),
+            ValueError,
+            "extent",
+        ),
     ],
 )
 def test_bad_input_is_rejected(reaching, call, error, match):

@@ -128,6 +128,12 @@ def test_constraint_error_works_on_a_batched_grid():
             "frames must have shape",
         ),
         (lambda: constraint_error("boxes", np.zeros((1, 5, 2)), np.zeros((1, 2, 3, 3))), "boxes"),
+        (
+            lambda: constraint_boxes(
+                np.zeros((2, 20, 2)), np.broadcast_to(np.eye(3), (2, 2, 3, 3)), margin=np.inf
+            ),
+            "margin",
+        ),
     ],
 )
 def test_bad_input_is_rejected_by_name(call, match):

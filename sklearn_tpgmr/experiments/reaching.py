@@ -15,7 +15,7 @@ from joblib import Parallel, delayed
 from scipy.linalg import polar
 from sklearn.base import clone
 
-from .._validation import check_demos, check_frames
+from .._validation import check_demos, check_frames, check_positive_int
 from ..frames import from_affine, planar_rotation, split, to_local
 from ..metrics import (
     constraint_boxes,
@@ -368,6 +368,9 @@ def extrapolation_grid(
     (5, 5)
     """
     X, frames = _check_inputs(X, frames, estimators)
+    n_points = check_positive_int(n_points, "n_points", minimum=2)
+    if not (np.isscalar(extent) and np.isfinite(extent) and extent > 0):
+        raise ValueError(f"extent must be a positive float (metres); found {extent!r}.")
     if frames.shape[-1] != 3:
         raise ValueError(f"the grid needs planar frames (d = 2); found d = {frames.shape[-1] - 1}.")
     n_frames = frames.shape[1]
