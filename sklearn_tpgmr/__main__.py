@@ -115,9 +115,63 @@ _CAPTIONS = {
     "alpha_vs_gamma": "frame weights over time for several γ (Fig. 4)",
 }
 
+
+def _reproduce_horticulture(args):
+    import json
+
+    from .datasets import load_horticulture, make_horticulture
+    from .experiments.horticulture import horticulture_text, run_horticulture
+
+    start = time.perf_counter()
+    if args.data is None:
+        n = 12 if args.quick else 36
+        study = make_horticulture(n_participants=n, random_state=0)
+        source = f"make_horticulture(n_participants={n}, random_state=0), a simulated study"
+    else:
+        try:
+            study = load_horticulture(args.data)
+        except (FileNotFoundError, ValueError) as exc:
+            _say(f"error: --data: {exc}")
+            return 2
+        source = str(args.data)
+    print(f"Horticultural sorting (Sena, Michael and Howard, IROS 2019, section V-C) on {source}.")
+    print("The paper's data set was never published; without --data the study is simulated.\n")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = run_horticulture(study, n_jobs=args.n_jobs, progress=_say)
+    for message, n in Counter(
+        f"{w.category.__name__}: {str(w.message).split('(')[0].strip()}" for w in caught
+    ).items():
+        _say(f"note: {n} × {message}")
+    print(horticulture_text(results), end="\n\n")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {k: v for k, v in results.items() if k != "errors"}
+    summary["errors"] = {m: e.tolist() for m, e in results["errors"].items()}
+    summary["source"] = source
+    (out / "horticulture.json").write_text(json.dumps(summary, indent=1))
+    print(f"Results: {out / 'horticulture.json'}")
+    if not args.no_figures and _figures_available():
+        from .plotting import save_horticulture_figures
+
+        for name, path in save_horticulture_figures(study, results, out).items():
+            print(
+                f"Figure: {path}  grab error per plant, best / median / worst participant "
+                f"for TP-GMR (Fig. 6) [{name}]"
+            )
+    elif not args.no_figures:
+        print('Figures skipped: pip install "sklearn-tpgmr[plot]" to get them.')
+    _say(f"total {time.perf_counter() - start:.1f} s")
+    return 0
+
+
 # Experiments ``reproduce`` can run: name -> (function of the parsed arguments, help text).
 TASKS = {
     "reaching": (_reproduce_reaching, "the reaching task: Tables I and II, Fig. 4-6 (default)"),
+    "horticulture": (
+        _reproduce_horticulture,
+        "the Sawyer sorting study (section V-C): simulated, or --data DIR from make_horticulture",
+    ),
 }
 
 
@@ -142,8 +196,9 @@ def build_parser():
     )
     reproduce.add_argument(
         "--data",
-        metavar="PATH.mat",
-        help="PbDlib reaching data (Data02.mat reproduces the paper); default: make_reaching",
+        metavar="PATH",
+        help="reaching: PbDlib .mat file (Data02.mat reproduces the paper; default "
+        "make_reaching); horticulture: a study directory (default: simulated)",
     )
     reproduce.add_argument(
         "--out", metavar="DIR", default="tpgmr-reproduction", help="output folder (created)"

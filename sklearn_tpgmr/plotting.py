@@ -1,4 +1,4 @@
-"""Figures of the reaching experiments (matplotlib, the ``plot`` extra).
+"""Figures of the paper's experiments (matplotlib, the ``plot`` extra).
 
 Every function returns a :class:`matplotlib.figure.Figure` built without pyplot (no GUI backend,
 no global state); :func:`save_reaching_figures` writes all of them as PNG from the results of
@@ -21,6 +21,8 @@ __all__ = [
     "plot_generalisation",
     "plot_alpha_vs_gamma",
     "save_reaching_figures",
+    "plot_grasp_errors",
+    "save_horticulture_figures",
 ]
 
 START_COLOR, GOAL_COLOR = "tab:red", "tab:blue"
@@ -380,3 +382,89 @@ def save_reaching_figures(results, out_dir, *, dpi=110):
         paths[name] = out_dir / f"{name}.png"
         fig.savefig(paths[name], dpi=dpi)
     return paths
+
+
+def plot_grasp_errors(study, results, participants):
+    """Grab error per plant of the tray for chosen participants (the paper's Fig. 6 grids).
+
+    Parameters
+    ----------
+    study : sklearn.utils.Bunch
+        The horticulture study (``tray``, ``targets``).
+    results : dict
+        Output of :func:`sklearn_tpgmr.experiments.horticulture.run_horticulture`.
+    participants : sequence of int
+        One row per participant; one column per method.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    """
+    from matplotlib.colors import LogNorm
+
+    methods = results["methods"]
+    grab = {m: results["errors"][m][..., 1] for m in methods}
+    finite = np.concatenate([g[np.isfinite(g)] for g in grab.values()])
+    norm = LogNorm(max(finite.min(), 1e-2), finite.max())
+    rows = len(participants)
+    fig = _figure(figsize=(4.2 * len(methods) + 1.0, 3.8 * rows), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(rows, len(methods), sharex=True, sharey=True, squeeze=False))
+    tray = np.asarray(study.tray)
+    for r, p in enumerate(participants):
+        for c, m in enumerate(methods):
+            ax = axes[r, c]
+            error = grab[m][p]
+            missing = ~np.isfinite(error)
+            points = ax.scatter(
+                *tray[~missing, :2].T, c=error[~missing], cmap="magma_r", norm=norm, s=60
+            )
+            if missing.any():
+                ax.scatter(
+                    *tray[missing, :2].T, marker="x", color="0.5", s=30, label="hand never closes"
+                )
+            ax.plot(
+                *np.asarray(study.targets[p])[:, :2].T,
+                "o",
+                mfc="none",
+                mec="tab:cyan",
+                ms=13,
+                mew=2.5,
+                label="demonstrated plants",
+            )
+            median = np.nanmedian(error)
+            ax.set(
+                title=f"participant {p}: {m}, median {median:.2f} {results['units']}",
+                aspect="equal",
+                xlabel="x (m)",
+            )
+            if c == 0:
+                ax.set_ylabel("y (m)")
+    axes[0, 0].legend(loc="upper left", fontsize="small", framealpha=0.9)
+    fig.colorbar(points, ax=axes, label=f"grab error ({results['units']})")
+    return fig
+
+
+def save_horticulture_figures(study, results, out_dir, *, dpi=110):
+    """Write the grab-error grids (best, median and worst TP-GMR participants) as PNG.
+
+    Parameters
+    ----------
+    study : sklearn.utils.Bunch
+    results : dict
+        Output of :func:`sklearn_tpgmr.experiments.horticulture.run_horticulture`.
+    out_dir : str or path-like
+    dpi : int, default=110
+
+    Returns
+    -------
+    paths : dict of str to pathlib.Path
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    first = results["methods"][0]
+    medians = np.nanmedian(results["errors"][first][..., 1], axis=1)
+    order = np.argsort(medians)
+    chosen = sorted({int(order[0]), int(order[len(order) // 2]), int(order[-1])})
+    path = out_dir / "grasp_errors.png"
+    plot_grasp_errors(study, results, chosen).savefig(path, dpi=dpi)
+    return {"grasp_errors": path}

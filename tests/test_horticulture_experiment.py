@@ -38,3 +38,40 @@ def test_two_methods_are_required():
 
     with pytest.raises(ValueError, match="two methods"):
         run_horticulture(make_horticulture(n_participants=1, random_state=0), models={"a": TPGMR()})
+
+
+def test_command_line_writes_results_and_figure(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    from matplotlib.image import imread
+
+    from sklearn_tpgmr.__main__ import main
+
+    assert main(["reproduce", "horticulture", "--quick", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "Wilcoxon" in out and "median grab" in out
+    assert (tmp_path / "horticulture.json").stat().st_size > 0
+    image = imread(tmp_path / "grasp_errors.png")
+    assert image.std() > 0.05  # not blank
+
+
+def test_command_line_reads_a_study_directory(tmp_path, capsys):
+    make_horticulture(n_participants=2, random_state=3, directory=tmp_path / "study")
+    from sklearn_tpgmr.__main__ import main
+
+    code = main(
+        [
+            "reproduce",
+            "horticulture",
+            "--data",
+            str(tmp_path / "study"),
+            "--out",
+            str(tmp_path / "out"),
+            "--no-figures",
+        ]
+    )
+    assert code == 0
+    assert "2 participants" in capsys.readouterr().out
+    assert (
+        main(["reproduce", "horticulture", "--data", str(tmp_path / "nowhere"), "--no-figures"])
+        == 2
+    )

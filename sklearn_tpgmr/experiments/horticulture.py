@@ -194,15 +194,17 @@ def horticulture_text(results):
     )
     missing = {m: sum(v.values()) for m, v in results["missing"].items()}
     lines.append(f"critical points not found (hand never closes/opens): {missing}")
-    ad = results["anderson"]
+    ad, w = results["anderson"], results["wilcoxon"]
+    # scipy interpolates Anderson-Darling p-values within a table that ends at 0.01.
+    ad_p = "p ≤ 0.01" if ad["pvalue"] <= 0.01 else f"p = {ad['pvalue']:.3g}"
+    w_p = "p < 1e-300" if w["pvalue"] == 0.0 else f"p = {w['pvalue']:.3g}"
+    verdict = "rejected" if ad["pvalue"] < 0.05 else "not rejected"
     lines.append(
-        f"Anderson–Darling on the paired grab differences: A² = {ad['statistic']:.3f}, "
-        f"p = {ad['pvalue']:.3g} (normality {'rejected' if ad['pvalue'] < 0.05 else 'not rejected'}"
-        " at 5 %; the paper also found the residuals non-normal)"
+        f"Anderson–Darling on the paired grab differences: A² = {ad['statistic']:.3f}, {ad_p} "
+        f"(normality {verdict} at 5 %; the paper also found the residuals non-normal)"
     )
-    w = results["wilcoxon"]
     lines.append(
-        f"Wilcoxon signed-rank, {first} vs {second} grab errors: Z = {w['z']:.4f}, "
-        f"p = {w['pvalue']:.3g} over {w['n_pairs']} pairs (paper: Z = 8.6621, p < 1e-17)"
+        f"Wilcoxon signed-rank, {first} vs {second} grab errors: Z = {w['z']:.4f}, {w_p} over "
+        f"{w['n_pairs']} pairs (paper: Z = 8.6621, p < 1e-17)"
     )
     return "\n".join(lines)
