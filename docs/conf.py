@@ -196,10 +196,10 @@ def write_api_page():
         lines = [title, "=" * len(title), "", f".. automodule:: {module.__name__}"]
         lines += ["   :no-members:", "   :no-inherited-members:", ""]
         lines += [f".. currentmodule:: {module.__name__}", ""]
-        for template, names in (("class.rst", classes), ("function.rst", functions)):
+        # Stubs use _templates/autosummary/{class,function}.rst, autosummary's default names.
+        for names in (classes, functions):
             if names:
-                lines += [".. autosummary::", "   :toctree: gen_modules/"]
-                lines += [f"   :template: {template}", ""]
+                lines += [".. autosummary::", "   :toctree: gen_modules/", ""]
                 lines += [*(f"   {name}" for name in names), ""]
         sections.append("\n".join(lines))
     text = _API_INTRO + "\n\n" + "\n\n".join(sections) + "\n"
