@@ -17,6 +17,8 @@ import urllib.request
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from sphinx.pycode import ModuleAnalyzer
+
 import sklearn_tpgmr
 
 HERE = Path(__file__).resolve().parent
@@ -62,8 +64,62 @@ def _skip_sklearn_member(app, what, name, obj, skip, options):
     return None
 
 
+def _lookup(dotted):
+    """The object a dotted path names, importing its module part; None if there is none."""
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        try:
+            for attr in parts[cut:]:
+                obj = getattr(obj, attr)
+        except AttributeError:
+            return None
+        return obj
+    return None
+
+
+def _documented_name(target, module):
+    """The documented name of what ``target`` (absolute, or relative to ``module``) refers to.
+
+    Docstrings name objects by any public path (``sklearn_tpgmr.adapters.SawyerTrajectoryAdapter``,
+    or ``task_parameter_vector`` inside ``sklearn_tpgmr.pgmm``); the API reference documents each
+    once. Methods and attributes resolve through their class; a bare name resolves when exactly
+    one documented object has it.
+    """
+    candidates = [f"{module}.{target}", target] if module else [target]
+    for dotted in candidates:
+        if not dotted.startswith("sklearn_tpgmr."):
+            continue
+        head, _, tail = dotted.rpartition(".")
+        obj = _lookup(dotted)
+        if obj is not None and id(obj) in DOCUMENTED:
+            return DOCUMENTED[id(obj)]
+        owner = _lookup(head)
+        if inspect.isclass(owner) and id(owner) in DOCUMENTED and hasattr(owner, tail):
+            return f"{DOCUMENTED[id(owner)]}.{tail}"
+    # A bare name used in the docstring of a re-exported object: unique among documented names.
+    matches = [full for full in DOCUMENTED.values() if full.rpartition(".")[2] == target]
+    return matches[0] if len(matches) == 1 else None
+
+
+def _resolve_alias(app, env, node, contnode):
+    if node.get("refdomain") != "py":
+        return None
+    name = _documented_name(node["reftarget"], node.get("py:module"))
+    if name is None or name == node["reftarget"]:
+        return None
+    domain = env.get_domain("py")
+    return domain.resolve_xref(
+        env, node["refdoc"], app.builder, node["reftype"], name, node, contnode
+    )
+
+
 def setup(app):
     app.connect("autodoc-skip-member", _skip_sklearn_member)
+    app.connect("missing-reference", _resolve_alias)
 
 
 # -- HTML ---------------------------------------------------------------------------------------
@@ -127,6 +183,7 @@ sphinx_gallery_conf = {
 
 # -- the API reference, generated from the package's exports -------------------------------------
 API_PAGE = HERE / "api.rst"
+DOCUMENTED = {}  # id(obj) -> the dotted name it is documented under
 STUB_DIR = HERE / "gen_modules"
 
 _API_INTRO = """\
@@ -156,6 +213,31 @@ def _public_modules(package):
             print(f"[sklearn_tpgmr docs] {info.name} left out of the API reference: {exc}")
 
 
+def _data_exports(module):
+    """Constants a module's ``__all__`` exports (not classes, functions, modules or dunders)."""
+    for name in getattr(module, "__all__", []):
+        obj = getattr(module, name, None)
+        if name.startswith("__") or inspect.ismodule(obj) or callable(obj):
+            continue
+        yield name, obj
+
+
+def _doc_comment(obj):
+    """The ``#:`` comment above the assignment that defined ``obj``, in any package module."""
+    for modname, module in sorted(sys.modules.items()):
+        if not modname.startswith("sklearn_tpgmr") or module is None:
+            continue
+        for attr, value in vars(module).items():
+            if value is obj and not attr.startswith("__"):
+                try:
+                    docs = ModuleAnalyzer.for_module(modname).find_attr_docs()
+                except Exception:  # no source (frozen, compiled): no comment
+                    continue
+                if ("", attr) in docs:
+                    return [line for line in docs["", attr] if line.strip()]
+    return []
+
+
 def _exports(module):
     """Classes and functions a module exports, in the order of its ``__all__``."""
     names = getattr(module, "__all__", None)
@@ -181,7 +263,7 @@ def write_api_page():
     modules = list(_public_modules(sklearn_tpgmr))
     owner = {}  # id(obj) -> the module with the shortest dotted path exporting it
     for module in sorted(modules, key=lambda m: m.__name__.count(".")):
-        for _, obj in _exports(module):
+        for _, obj in (*_exports(module), *_data_exports(module)):
             owner.setdefault(id(obj), module)
     sections = []
     for module in modules:
@@ -189,8 +271,10 @@ def write_api_page():
         for name, obj in _exports(module):
             if owner[id(obj)] is not module:
                 continue
+            DOCUMENTED[id(obj)] = f"{module.__name__}.{name}"
             (classes if inspect.isclass(obj) else functions).append(name)
-        if not classes and not functions:
+        constants = [(n, o) for n, o in _data_exports(module) if owner.get(id(o)) is module]
+        if not classes and not functions and not constants:
             continue
         title = f":mod:`{module.__name__}`"
         lines = [title, "=" * len(title), "", f".. automodule:: {module.__name__}"]
@@ -201,6 +285,10 @@ def write_api_page():
             if names:
                 lines += [".. autosummary::", "   :toctree: gen_modules/", ""]
                 lines += [*(f"   {name}" for name in names), ""]
+        for name, obj in constants:
+            DOCUMENTED[id(obj)] = f"{module.__name__}.{name}"
+            lines += [f".. py:data:: {name}", f"   :type: {type(obj).__name__}", ""]
+            lines += [*(f"   {line}" for line in _doc_comment(obj)), ""]
         sections.append("\n".join(lines))
     text = _API_INTRO + "\n\n" + "\n\n".join(sections) + "\n"
     if not API_PAGE.exists() or API_PAGE.read_text() != text:
