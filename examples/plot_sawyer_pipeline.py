@@ -127,7 +127,9 @@ plt.show()
 # ---------------
 # ``inverse_transform`` of the adapter turns state trajectories back into poses and, with
 # ``path``, writes them as plain CSV files ``time,x,y,z,qx,qy,qz,qw,hand``. The quaternions are
-# unit and sign-continuous, ready for the robot's controller.
+# unit and sign-continuous, ready for the robot's controller. The hand signal is regressed like
+# the other state dimensions, so it ramps rather than steps; the grab (dashed line) is where it
+# crosses the adapter's ``hand_threshold`` (0.5), which is also how a controller would read it.
 model = models["αTP-GMR"]
 plant = 57
 states_for_plant = model.predict_states(tray_frames[[plant]])
