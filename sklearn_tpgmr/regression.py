@@ -13,13 +13,20 @@ Both accept per-step frame weights, applied by scaling precisions (paper eq. 5).
 import numbers
 
 import numpy as np
+from joblib import Parallel, delayed, effective_n_jobs
 from scipy.optimize import minimize_scalar
 from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
-from ._validation import check_demos, check_frame_weights, check_frames, check_times
+from ._validation import (
+    MAX_FRAME_CONDITION,
+    check_demos,
+    check_frame_weights,
+    check_frames,
+    check_times,
+)
 from .frames import split
 from .metrics import trajectory_rmse
 from .mixture import TPGMM, fit_on_demos
@@ -31,6 +38,10 @@ from .relevance import (
 )
 
 __all__ = ["TPGMR", "AlphaTPGMR"]
+
+# Doubles in the largest temporary array of one chunk of queries (2 MB: cache-sized, where the
+# element-wise passes of the reproduction run fastest); see TPGMR._chunk_size.
+_CHUNK_DOUBLES = 2**18
 
 
 def _inverse_frames(frames):
@@ -111,70 +122,87 @@ def _gmr_coefficients(B, c):
     return C
 
 
-def _mix(e, den, mean_k, cov_k, times, d):
-    """Moment-matched mixture of the per-component conditionals ``m_k(t) = u_k - v_k t``.
-
-    ``e`` (Q, K, T) are unnormalised responsibilities with sum ``den`` (Q, T); ``mean_k`` is
-    ``(u, v)`` with entries (d, Q, K, S); ``cov_k`` (d, d, Q, K, S) or None. S is 1 or T.
-    """
-    u, v = mean_k
-    if u.shape[-1] == 1:
-        # Static per-component Gaussians: one small matrix product per query for the means.
-        uv = np.concatenate([u[..., 0], v[..., 0]]).transpose(1, 2, 0)  # (Q, K, 2d)
-        num = np.matmul(np.swapaxes(e, 1, 2), uv)  # (Q, T, 2d)
-        mean = (num[..., :d] - times[:, None] * num[..., d:]) / den[..., None]
-    else:
-        mean = np.moveaxis(np.sum(e * (u - v * times), axis=2) / den, 0, -1)
-    if cov_k is None:
-        return mean, None
-    r = e / den[:, None]
-    dev = [u[a] - v[a] * times - mean[:, None, :, a] for a in range(d)]  # (Q, K, T) each
-    cov = np.empty(mean.shape + (d,))
-    for a in range(d):
-        for b in range(a + 1):
-            cov[..., a, b] = np.sum(r * (cov_k[a, b] + dev[a] * dev[b]), axis=1)
-            cov[..., b, a] = cov[..., a, b]
-    return mean, cov
-
-
 def _fuse_product(moved, log_weights, times, weights, return_cov):
     """Weighted product over frames of moved components, then GMR on time (fusion="product").
 
-    ``moved`` (P, Q, S, E, K); ``weights`` None or (S_w, P). Returns means (Q, T, d) and
-    covariances (Q, T, d, d) or None.
+    Parameters
+    ----------
+    moved : ndarray of shape (P, E, Q, S, K)
+        Parameters θ of the components moved by the frames (S = 1 for static frames).
+    log_weights : ndarray of shape (K,)
+    times : ndarray of shape (T,)
+    weights : ndarray of shape (S_w, P) or None
+        Precision scales of the frames, static (S_w = 1) or per step.
+    return_cov : bool
+
+    Returns
+    -------
+    mean : ndarray of shape (Q, T, d)
+        (A view; the caller copies it into its output.)
+    cov : ndarray of shape (Q, T, d, d) or None
     """
-    P, Q, S, E, K = moved.shape
+    P, E, Q, S, K = moved.shape
     d = int(round(np.sqrt(E - 1))) - 1
     n = 2 + d * d
     if S == 1:
-        flat = moved.reshape(P, Q * E * K)
-        if weights is None:
-            fused = flat.sum(axis=0)[:, None]
-        else:
-            fused = flat.T @ weights.T
-        fused = fused.reshape(Q, E, K, -1)
+        flat = moved.reshape(P, E * Q * K)
+        fused = flat.sum(axis=0)[:, None] if weights is None else flat.T @ weights.T
+        fused = fused.reshape(E, Q, K, -1)
     else:
         w = np.ones((1, P)) if weights is None else weights
-        fused = np.einsum("pqtek,tp->qekt", moved, np.broadcast_to(w, (S, P)))
-    F = np.moveaxis(fused, 1, 0)  # (E, Q, K, S)
-    L = G.cholesky_soa(F[2:n].reshape((d, d) + F.shape[1:]), "product precision")
-    rhs = F[n:].reshape((d, 2) + F.shape[1:])  # rhs[a] = (η_x[a], Λ_xt[a])
-    x = G.solve_soa(L, rhs)
-    u = np.stack([xa[0] for xa in x])  # (d, Q, K, S)
-    v = np.stack([xa[1] for xa in x])
+        fused = np.einsum("peqtk,tp->eqkt", moved, np.broadcast_to(w, (S, P)))
+    static = fused.shape[-1] == 1
+    if static:
+        fused = fused[..., 0]  # (E, Q, K): one Gaussian per component and query
+    L = G.cholesky_soa(fused[2:n].reshape((d, d) + fused.shape[1:]), "product precision")
+    rhs = fused[n:].reshape((d, 2) + fused.shape[1:])  # rhs[a] = (η_x[a], Λ_xt[a])
+    x = np.stack(G.solve_soa(L, rhs))
+    u, v = x[:, 0], x[:, 1]  # Λ_xx^{-1} η_x and Λ_xx^{-1} Λ_xt, (d, Q, K[, T])
     lam_xt = rhs[:, 1]
-    schur = F[0] - np.sum(lam_xt * v, axis=0)  # precision of the time marginal
-    if not np.all(schur > 0):
+    schur = fused[0] - (lam_xt * v).sum(axis=0)  # precision of the time marginal
+    if not (schur > 0).all():
         raise ValueError(
             "a product precision matrix is not symmetric positive definite; increase reg_covar, "
             "or check for duplicated or constant features."
         )
-    z = times - (F[1] - np.sum(lam_xt * u, axis=0)) / schur  # (Q, K, T)
-    log_r = (log_weights[:, None] + 0.5 * np.log(schur)) - 0.5 * schur * (z * z)
-    e = np.exp(log_r - np.max(log_r, axis=1, keepdims=True))
-    den = np.sum(e, axis=1)
-    cov_k = G.inv_soa(L) if return_cov else None
-    return _mix(e, den, (u, v), cov_k, times, d)
+    # Time measured from the middle of the stamps keeps the quadratic below well scaled.
+    t0 = 0.5 * (times[0] + times[-1])
+    tc = times - t0
+    mu = (fused[1] - (lam_xt * u).sum(axis=0)) / schur - t0  # time mean, (Q, K[, T])
+    u = u - v * t0  # the conditional mean of component k is u_k - v_k * tc
+    lw = log_weights if static else log_weights[:, None]
+    c = lw + 0.5 * np.log(schur)
+    T = times.shape[0]
+    if static:
+        # log r_k(t) = c - s/2 (tc - mu)^2, a quadratic in tc: one matrix product for all steps.
+        hs = 0.5 * schur
+        coef = np.stack([c - hs * mu * mu, 2.0 * hs * mu, -hs], axis=-1).reshape(Q * K, 3)
+        log_r = (coef @ np.stack([np.ones(T), tc, tc * tc])).reshape(Q, K, T)
+    else:
+        z = tc - mu
+        log_r = c - (0.5 * schur) * (z * z)
+    log_r -= log_r.max(axis=1, keepdims=True)
+    e = np.exp(log_r, out=log_r)  # unnormalised responsibilities (Q, K, T)
+    den = e.sum(axis=1)
+    if static:
+        uv = np.concatenate([u, v]).transpose(1, 0, 2)  # (Q, 2d, K)
+        num = np.matmul(uv, e)  # (Q, 2d, T)
+        mean = ((num[:, :d] - tc * num[:, d:]) / den[:, None]).transpose(1, 0, 2)  # (d, Q, T)
+    else:
+        mean = ((u - v * tc) * e).sum(axis=2) / den
+    cov = None
+    if return_cov:
+        cov_k = G.inv_soa(L)  # (d, d, Q, K[, T])
+        if static:
+            u, v, cov_k = u[..., None], v[..., None], cov_k[..., None]
+        r = e / den[:, None]
+        dev = (u - v * tc) - mean[:, :, None]  # (d, Q, K, T)
+        cov = np.empty((Q, T, d, d))
+        for a in range(d):
+            for b in range(a + 1):
+                cov[:, :, a, b] = (r * (cov_k[a, b] + dev[a] * dev[b])).sum(axis=1)
+                cov[:, :, b, a] = cov[:, :, a, b]
+    return mean.transpose(1, 2, 0), cov
 
 
 def _fuse_gmr(moved, weights, return_cov):
@@ -228,6 +256,16 @@ class TPGMR(RegressorMixin, BaseEstimator):
         Seeds ``"kmeans"`` and ``"random"`` initialisation.
     verbose : int, default=0
         EM progress messages when positive.
+    batch_size : int or "auto", default="auto"
+        Queries reproduced together by ``predict``. ``"auto"`` sizes the chunks so that their
+        temporary arrays stay within a few megabytes (about the CPU cache, where the
+        reproduction runs fastest); memory then grows only with the output, e.g. 10,000
+        trajectories of 200 two-dimensional steps take 32 MB (96 MB with ``return_cov``).
+        Results do not depend on it.
+    n_jobs : int, default=None
+        Parallel jobs over the chunks of queries in ``predict`` (joblib, threads by default;
+        ``joblib.parallel_config`` selects another backend). ``None`` means 1 unless in a
+        joblib context; ``-1`` uses all processors.
 
     Attributes
     ----------
@@ -277,6 +315,8 @@ class TPGMR(RegressorMixin, BaseEstimator):
     _parameter_constraints: dict = {
         **TPGMM._parameter_constraints,
         "fusion": [StrOptions({"product", "gmr"})],
+        "batch_size": [Interval(numbers.Integral, 1, None, closed="left"), StrOptions({"auto"})],
+        "n_jobs": [numbers.Integral, None],
     }
 
     def __init__(
@@ -291,6 +331,8 @@ class TPGMR(RegressorMixin, BaseEstimator):
         max_iter=100,
         random_state=None,
         verbose=0,
+        batch_size="auto",
+        n_jobs=None,
     ):
         self.n_components = n_components
         self.times = times
@@ -301,6 +343,8 @@ class TPGMR(RegressorMixin, BaseEstimator):
         self.max_iter = max_iter
         self.random_state = random_state
         self.verbose = verbose
+        self.batch_size = batch_size
+        self.n_jobs = n_jobs
 
     # -- fitting ---------------------------------------------------------------------------
     @_fit_context(prefer_skip_nested_validation=True)
@@ -357,23 +401,32 @@ class TPGMR(RegressorMixin, BaseEstimator):
         """Per-step frame precision scales ``(n_steps or 1, n_frames)``; None = plain product."""
         return None
 
-    def _move(self, frames, times):
+    def _move(self, frames, times, table=None, inverse=None):
         """The local models moved by validated frames ``(Q, [S,] P, ...)``.
 
         The part of the reproduction that does not depend on frame weights: for ``"product"``
-        the parameters of every component in every new frame, ``(P, Q, S, E, K)``; for
+        the parameters of every component in every new frame, ``(P, E, Q, S, K)``; for
         ``"gmr"`` the linear maps of the frames, ``(Q, S, E, P, E)``, with the frames' GMR
-        outputs at ``times`` (S is 1 for static frames, else the number of steps).
+        outputs at ``times`` (S is 1 for static frames, else the number of steps). ``table``
+        (the GMR outputs) and ``inverse`` (``_inverse_frames`` of the frames) may be passed
+        when already computed.
         """
         if frames.ndim == 4:
             frames = frames[:, None]
-        B, c = _inverse_frames(frames)  # (Q, S, P, d, d), (Q, S, P, d)
+        if inverse is None:
+            B, c = _inverse_frames(frames)  # (Q, S, P, d, d), (Q, S, P, d)
+        else:
+            B, c = inverse
+            if B.ndim == 4:
+                B, c = B[:, None], c[:, None]
         if self.fusion == "product":
-            C = _product_coefficients(np.moveaxis(B, 2, 0), np.moveaxis(c, 2, 0))
+            C = _product_coefficients(B.transpose(2, 0, 1, 3, 4), c.transpose(2, 0, 1, 3))
             P, Q, S, E = C.shape[:4]
             moved = np.matmul(C.reshape(P, Q * S * E, E), self._theta_)
-            return moved.reshape(P, Q, S, E, -1)
-        table = self._frame_gmr_ if times is self.times_ else self._frame_gmr(times)
+            # (P, E, Q, S, K): each entry contiguous over queries, steps and components.
+            return np.ascontiguousarray(moved.reshape(P, Q, S, E, -1).transpose(0, 3, 1, 2, 4))
+        if table is None:
+            table = self._frame_gmr_ if times is self.times_ else self._frame_gmr(times)
         return _gmr_coefficients(B, c), table
 
     def _fuse_moved(self, moved, times, weights, return_cov):
@@ -382,9 +435,84 @@ class TPGMR(RegressorMixin, BaseEstimator):
             return _fuse_product(moved, self._log_weights_, times, weights, return_cov)
         return _fuse_gmr(moved, weights, return_cov)
 
-    def _reproduce(self, frames, times, weights, return_cov):
-        """Means ``(Q, T, d)`` (and covariances) for validated frames."""
-        return self._fuse_moved(self._move(frames, times), times, weights, return_cov)
+    def _chunk_size(self, frames, times, weights):
+        """Queries per chunk: ``batch_size``, or what keeps the temporaries near the cache."""
+        if self.batch_size != "auto":
+            return self.batch_size
+        K, P, D = self.means_.shape
+        T = times.shape[0]
+        per_step = frames.ndim == 5 or (weights is not None and weights.shape[0] > 1)
+        if self.fusion == "product":
+            # The largest arrays: the fused parameters (E entries per component and step when
+            # the weights or the frames change over time), then (K, T) per query.
+            per_query = K * T * (D * D + 1 if per_step else 1) + P * K * (D * D + 1)
+        else:
+            per_query = T * D * D + (T if frames.ndim == 5 else 1) * P * D**4
+        return max(1, _CHUNK_DOUBLES // per_query)
+
+    def _reproduce(self, frames, times, weights, return_cov, inverse=None):
+        """Means ``(Q, T, d)`` (and covariances) for validated frames, chunk by chunk."""
+        table = None
+        if self.fusion == "gmr":
+            table = self._frame_gmr_ if times is self.times_ else self._frame_gmr(times)
+        Q = frames.shape[0]
+        step = self._chunk_size(frames, times, weights)
+        if Q <= step:
+            moved = self._move(frames, times, table, inverse)
+            return self._fuse_moved(moved, times, weights, return_cov)
+
+        def run(start):
+            part = slice(start, start + step)
+            inv = None if inverse is None else (inverse[0][part], inverse[1][part])
+            moved = self._move(frames[part], times, table, inv)
+            return self._fuse_moved(moved, times, weights, return_cov)
+
+        starts = range(0, Q, step)
+        if effective_n_jobs(self.n_jobs) == 1:
+            parts = map(run, starts)
+        else:
+            parts = Parallel(n_jobs=self.n_jobs, prefer="threads")(delayed(run)(i) for i in starts)
+        d = self.n_features_in_
+        mean = np.empty((Q, times.shape[0], d))
+        cov = np.empty(mean.shape + (d,)) if return_cov else None
+        for start, (m, c) in zip(starts, parts, strict=True):
+            mean[start : start + step] = m
+            if return_cov:
+                cov[start : start + step] = c
+        return mean, cov
+
+    def _check_query_frames(self, frames, n_steps):
+        """``check_frames`` for predict, with a fast path for valid float arrays.
+
+        Returns the frames and, when the fast path computed them, their inverses. Frames the
+        fast path does not accept go through :func:`check_frames`, which gives the verdict (and
+        the error message).
+        """
+        d, P = self.n_features_in_, self.n_frames_in_
+        if (
+            type(frames) is np.ndarray
+            and frames.dtype == np.float64
+            and frames.shape[-3:] == (P, d + 1, d + 1)
+            and (frames.ndim == 4 or (frames.ndim == 5 and frames.shape[1] in (1, n_steps)))
+            and frames.size > 0
+        ):
+            last = frames[..., d, :]
+            with np.errstate(all="ignore"):
+                inverse = _inverse_frames(frames)
+                # cond_2(A) <= ||A||_F ||A^-1||_F: a bound well inside check_frames' limit.
+                bound = np.sqrt(
+                    (frames[..., :d, :d] ** 2).sum(axis=(-1, -2))
+                    * (inverse[0] ** 2).sum(axis=(-1, -2))
+                )
+                if (
+                    np.isfinite(frames).all()
+                    and (np.abs(last[..., :d]) <= 1e-12).all()
+                    and (np.abs(last[..., d] - 1.0) <= 1e-12).all()
+                    and (bound < 1e-1 * MAX_FRAME_CONDITION).all()
+                ):
+                    return frames, inverse
+        frames = check_frames(frames, n_steps=n_steps, n_features=d, n_frames=P)
+        return frames, None
 
     def predict(self, frames, *, times=None, return_cov=False, frame_weights=None):
         """Reproduce one trajectory per situation given by new frames.
@@ -412,17 +540,12 @@ class TPGMR(RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self)
         times = self.times_ if times is None else check_times(times, np.size(times))
-        frames = check_frames(
-            frames,
-            n_steps=times.shape[0],
-            n_features=self.n_features_in_,
-            n_frames=self.n_frames_in_,
-        )
+        frames, inverse = self._check_query_frames(frames, times.shape[0])
         if frame_weights is None:
             weights = self._step_weights(times)
         else:
             weights = check_frame_weights(frame_weights, self.n_frames_in_, times.shape[0])
-        mean, cov = self._reproduce(frames, times, weights, return_cov)
+        mean, cov = self._reproduce(frames, times, weights, return_cov, inverse)
         return (mean, cov) if return_cov else mean
 
     def score(self, X, frames):
@@ -514,6 +637,16 @@ class AlphaTPGMR(TPGMR):
         Seeds ``"kmeans"`` and ``"random"`` initialisation.
     verbose : int, default=0
         Progress messages when positive.
+    batch_size : int or "auto", default="auto"
+        Queries reproduced together by ``predict``. ``"auto"`` sizes the chunks so that their
+        temporary arrays stay within a few megabytes (about the CPU cache, where the
+        reproduction runs fastest); memory then grows only with the output, e.g. 10,000
+        trajectories of 200 two-dimensional steps take 32 MB (96 MB with ``return_cov``).
+        Results do not depend on it.
+    n_jobs : int, default=None
+        Parallel jobs over the chunks of queries in ``predict`` (joblib, threads by default;
+        ``joblib.parallel_config`` selects another backend). ``None`` means 1 unless in a
+        joblib context; ``-1`` uses all processors.
 
     Attributes
     ----------
@@ -601,6 +734,8 @@ class AlphaTPGMR(TPGMR):
         max_iter=100,
         random_state=None,
         verbose=0,
+        batch_size="auto",
+        n_jobs=None,
     ):
         super().__init__(
             n_components,
@@ -612,6 +747,8 @@ class AlphaTPGMR(TPGMR):
             max_iter=max_iter,
             random_state=random_state,
             verbose=verbose,
+            batch_size=batch_size,
+            n_jobs=n_jobs,
         )
         self.gamma = gamma
         self.gamma_bounds = gamma_bounds

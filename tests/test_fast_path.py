@@ -172,3 +172,48 @@ def test_pbdlib_data02_matches_the_reference(data02):
         ref_mean, ref_cov = R.predict(ref, queries)
         assert_allclose(mean, ref_mean, rtol=0, atol=ATOL)
         assert_allclose(cov, ref_cov, rtol=0, atol=ATOL)
+
+
+@pytest.mark.parametrize("fusion", FUSIONS)
+@pytest.mark.parametrize("alpha", [False, True])
+def test_chunks_and_jobs_do_not_change_the_numbers(reaching, fusion, alpha):
+    X, F, _ = reaching
+    rng = np.random.default_rng(11)
+    queries = random_frames(rng, (23, F.shape[1]), X.shape[2])
+    model = (AlphaTPGMR(gamma=-1.0, fusion=fusion) if alpha else TPGMR(fusion=fusion)).fit(X, F)
+    mean, cov = model.predict(queries, return_cov=True)
+    for params in ({"batch_size": 1}, {"batch_size": 5}, {"batch_size": 5, "n_jobs": 2}):
+        model.set_params(**params)
+        chunked_mean, chunked_cov = model.predict(queries, return_cov=True)
+        assert chunked_mean.flags.c_contiguous and chunked_mean.shape == mean.shape
+        assert_allclose(chunked_mean, mean, rtol=0, atol=1e-12)
+        assert_allclose(chunked_cov, cov, rtol=0, atol=1e-12)
+        assert_allclose(model.predict(queries), mean, rtol=0, atol=1e-12)
+
+
+def test_frames_the_fast_check_refuses_get_check_frames_verdict(reaching):
+    X, F, _ = reaching
+    model = TPGMR().fit(X, F)
+    expected = model.predict(F)
+    # Not a float array: validated (and converted) by check_frames.
+    assert_allclose(model.predict(F.tolist()), expected, rtol=0, atol=0)
+    assert_allclose(model.predict(F.astype(np.float32)), model.predict(F.astype(np.float32)))
+    # A well-conditioned but badly scaled frame passes check_frames, not the fast bound.
+    scaled = F.copy()
+    scaled[:, 0, 0, 0] *= 5e10
+    assert model.predict(scaled).shape == expected.shape
+    # Invalid frames fail with check_frames' messages.
+    bad = F.copy()
+    bad[0, 0, -1, 0] = 0.5
+    with pytest.raises(ValueError, match="last row"):
+        model.predict(bad)
+    singular = F.copy()
+    singular[1, 1, :2, :2] = 0.0
+    with pytest.raises(ValueError, match="singular"):
+        model.predict(singular)
+    nan = F.copy()
+    nan[0, 0, 0, 2] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        model.predict(nan)
+    with pytest.raises(ValueError, match="frames per situation"):
+        model.predict(F[:, :1])

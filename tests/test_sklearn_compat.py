@@ -381,6 +381,8 @@ def test_clone_get_and_set_params(data):
         "max_iter",
         "random_state",
         "verbose",
+        "batch_size",
+        "n_jobs",
     }
     assert twin.set_params(n_components=2, fusion="product") is twin
     assert twin.n_components == 2 and twin.fusion == "product"
