@@ -1,0 +1,487 @@
+"""Benchmark suite: ``python -m benchmarks [--quick] [--cases 1,4] [--output PATH]``.
+
+Every case is timed several times (median and spread), its peak memory is measured with
+``tracemalloc`` in a separate run (NumPy reports its buffers to it), and the plain per-step
+reference implementation of ``benchmarks/reference.py`` runs the same work in the same process,
+so every figure comes with a ratio to it. Where the reference would take minutes it runs on a
+subset of the queries and its time is scaled linearly (marked ``~`` in the table). The 10,000
+query case also measures the peak resident memory of a fresh subprocess.
+
+Cases (reaching data: d = 2, P = 2, K = 3, 200 steps, unless stated):
+
+1. fit TPGMR on 4 demonstrations;
+2. fit AlphaTPGMR with ``gamma="auto"``;
+3. predict one query (latency), TPGMR and AlphaTPGMR;
+4. predict 10,000 queries in one call (throughput, peak memory);
+5. the paper's leave-one-out (PbDlib's ``Data02.mat`` when present) for TPGMR, AlphaTPGMR and
+   MPGMM;
+6. large: 100 demonstrations x 1,000 steps, d = 7, P = 3, K = 8: fit, and 1,000 predictions.
+
+New cases are functions registered with :func:`case`; ``--cases`` selects them by id.
+"""
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import textwrap
+import time
+import tracemalloc
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+if str(ROOT) not in sys.path:  # run from anywhere: the reference lives beside this file
+    sys.path.insert(0, str(ROOT))
+
+from benchmarks import reference as R  # noqa: E402
+from sklearn_tpgmr import MPGMM, TPGMR, AlphaTPGMR  # noqa: E402
+from sklearn_tpgmr.datasets import load_pbdlib, make_reaching  # noqa: E402
+from sklearn_tpgmr.frames import from_pose  # noqa: E402
+from sklearn_tpgmr.metrics import trajectory_rmse  # noqa: E402
+
+DATA02 = ROOT.parent / "shared" / "data" / "pbdlib" / "Data02.mat"
+PBDLIB_TIMES = 1e-3 * np.arange(1, 201)
+
+# Targets of issue 7 on a 2-core machine, in seconds (medians); peak memory in MB.
+TARGETS = {
+    "1": 3e-3,
+    "2": 0.2,
+    "3a": 1e-4,
+    "3b": 3e-4,
+    "4a": 0.1,
+    "4b": 0.5,
+    "6a": 30.0,
+}
+PEAK_TARGET_MB = {"4a": 500.0, "4b": 500.0}
+
+CASES = []
+
+
+def case(func):
+    """Register a benchmark case: ``func(config) -> list of result rows``."""
+    CASES.append(func)
+    return func
+
+
+# -- measuring ---------------------------------------------------------------------------------
+def timed(fn, repeats, warmup=1):
+    """Wall-clock seconds of ``repeats`` calls after ``warmup`` unmeasured ones."""
+    for _ in range(warmup):
+        fn()
+    out = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t)
+    return out
+
+
+def peak_mb(fn):
+    """Peak memory traced (NumPy buffers included) during one call, in MB."""
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        fn()
+        return (tracemalloc.get_traced_memory()[1] - base) / 2**20
+    finally:
+        tracemalloc.stop()
+
+
+def row(case_id, what, times, peak=None, ref=None, ref_note="", note="", data="reaching"):
+    """One result: median, spread, peak memory, reference time and the ratio."""
+    med = statistics.median(times)
+    q = np.percentile(times, [25, 75]) if len(times) > 1 else (times[0], times[0])
+    ref_med = None if ref is None else statistics.median(ref)
+    target = TARGETS.get(case_id)
+    peak_target = PEAK_TARGET_MB.get(case_id)
+    met = None
+    if target is not None:
+        met = bool(med <= target) and (peak_target is None or (peak or 0) <= peak_target)
+    return {
+        "case": case_id,
+        "what": what,
+        "data": data,
+        "runs": len(times),
+        "median_s": med,
+        "iqr_s": float(q[1] - q[0]),
+        "min_s": min(times),
+        "max_s": max(times),
+        "peak_mb": peak,
+        "reference_s": ref_med,
+        "reference_note": ref_note,
+        "speedup": None if ref_med is None else ref_med / med,
+        "target_s": target,
+        "peak_target_mb": peak_target,
+        "met": met,
+        "note": note,
+    }
+
+
+# -- data ----------------------------------------------------------------------------------------
+def reaching():
+    d = make_reaching(n_demos=4, n_steps=200, random_state=0)
+    return d.X, d.frames, d.times
+
+
+def reaching_queries(n, goal, seed=0):
+    """``n`` situations like the demonstrations': start pose in a box, the goal fixed."""
+    rng = np.random.default_rng(seed)
+    start = from_pose(rng.uniform([-0.2, -0.2], [1.0, 1.0], (n, 2)), rng.uniform(-np.pi, np.pi, n))
+    return np.stack([start, np.broadcast_to(goal, start.shape)], axis=1)
+
+
+def random_frames(rng, n, P, d, scale=(0.5, 1.5)):
+    Q = np.linalg.qr(rng.standard_normal((n * P, d, d)))[0]
+    A = Q * rng.uniform(*scale, (n * P, 1, 1))
+    b = rng.uniform(-1.0, 1.0, (n * P, d))
+    F = np.zeros((n * P, d + 1, d + 1))
+    F[:, :d, :d], F[:, :d, d], F[:, d, d] = A, b, 1.0
+    return F.reshape(n, P, d + 1, d + 1)
+
+
+def large_demos(n_demos=100, n_steps=1000, d=7, P=3, seed=0):
+    """Demonstrations that follow a smooth local curve in frame j during the j-th part of time."""
+    rng = np.random.default_rng(seed)
+    frames = random_frames(rng, n_demos, P, d)
+    t = np.linspace(0.0, 1.0, n_steps)
+    k = np.arange(1, d + 1)
+    curves = np.stack([0.3 * np.sin(np.pi * np.outer(t, k) + j) for j in range(P)])  # (P,T,d)
+    A, b = frames[..., :d, :d], frames[..., :d, d]
+    seen = np.einsum("mjab,jtb->mtja", A, curves) + b[:, None]  # (n, T, P, d)
+    centres = (np.arange(P) + 0.5) / P
+    s = np.exp(-0.5 * ((t[:, None] - centres) / (0.5 / P)) ** 2)
+    s /= s.sum(axis=1, keepdims=True)  # (T, P), a partition of unity over time
+    X = np.einsum("tj,mtja->mta", s, seen) + 0.01 * rng.standard_normal((n_demos, n_steps, d))
+    return X, frames, t
+
+
+# -- cases ---------------------------------------------------------------------------------------
+@case
+def fit_tpgmr(cfg):
+    X, F, times = reaching()
+    times_ = timed(lambda: TPGMR().fit(X, F), cfg["repeats"])
+    ref = timed(lambda: R.fit_tpgmr(X, F, times), cfg["ref_repeats"], warmup=0)
+    peak = peak_mb(lambda: TPGMR().fit(X, F))
+    return [row("1", "fit TPGMR, 4 demos", times_, peak, ref)]
+
+
+@case
+def fit_alpha(cfg):
+    X, F, times = reaching()
+    model = AlphaTPGMR().fit(X, F)
+    times_ = timed(lambda: AlphaTPGMR().fit(X, F), max(3, cfg["repeats"] // 4))
+    ref = timed(lambda: R.fit_alpha_tpgmr(X, F, times), 1, warmup=0)
+    peak = peak_mb(lambda: AlphaTPGMR().fit(X, F))
+    note = f"{len(model.gamma_search_['gamma'])} cost evaluations, gamma_={model.gamma_:.4f}"
+    return [row("2", 'fit AlphaTPGMR, gamma="auto"', times_, peak, ref, note=note)]
+
+
+@case
+def predict_one(cfg):
+    X, F, times = reaching()
+    q = reaching_queries(1, F[0, 1], seed=1)
+    out = []
+    for cid, cls, kw in (("3a", TPGMR, {}), ("3b", AlphaTPGMR, {})):
+        model = cls(**kw).fit(X, F)
+        times_ = timed(lambda model=model: model.predict(q), cfg["repeats"] * 20, warmup=20)
+        if cls is TPGMR:
+            ref_model, w = R.fit_tpgmr(X, F, times), None
+        else:
+            ref_model = R.fit_alpha_tpgmr(X, F, times, gamma=model.gamma_)
+            w = R.step_weights(ref_model)
+        ref = timed(lambda m=ref_model, w=w: R.predict(m, q, None, w), cfg["ref_repeats"])
+        peak = peak_mb(lambda model=model: model.predict(q))
+        out.append(row(cid, f"predict 1 query, {cls.__name__}", times_, peak, ref))
+    return out
+
+
+def _rss_of_predict(cls_name, n):
+    """Peak resident memory (MB) of a fresh process around one ``predict`` of ``n`` queries."""
+    code = textwrap.dedent(
+        f"""
+        import resource, sys
+        sys.path.insert(0, {str(ROOT)!r})
+        from benchmarks.__main__ import reaching, reaching_queries
+        from sklearn_tpgmr import {cls_name}
+        X, F, _ = reaching()
+        model = {cls_name}().fit(X, F)
+        q = reaching_queries({n}, F[0, 1])
+        model.predict(q[:10])
+        def rss():
+            for line in open("/proc/self/status"):
+                if line.startswith("VmRSS"):
+                    return int(line.split()[1]) / 1024
+        before = rss()
+        model.predict(q)
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(before, peak)
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
+    before, peak = float(out[0]), float(out[1])
+    return peak - before, peak
+
+
+@case
+def predict_many(cfg):
+    X, F, times = reaching()
+    n = 10_000
+    q = reaching_queries(n, F[0, 1], seed=2)
+    n_ref = cfg["ref_queries"]
+    out = []
+    for cid, cls in (("4a", TPGMR), ("4b", AlphaTPGMR)):
+        model = cls().fit(X, F)
+        times_ = timed(lambda model=model: model.predict(q), cfg["repeats"] // 2 + 1)
+        if cls is TPGMR:
+            ref_model, w = R.fit_tpgmr(X, F, times), None
+        else:
+            ref_model = R.fit_alpha_tpgmr(X, F, times, gamma=model.gamma_)
+            w = R.step_weights(ref_model)
+        ref = timed(lambda m=ref_model, w=w: R.predict(m, q[:n_ref], None, w), 1, warmup=0)
+        ref = [t * n / n_ref for t in ref]
+        peak = peak_mb(lambda model=model: model.predict(q))
+        rss_delta, rss_peak = _rss_of_predict(cls.__name__, n)
+        note = f"RSS +{rss_delta:.0f} MB during the call (process peak {rss_peak:.0f} MB)"
+        out.append(
+            row(
+                cid,
+                f"predict 10,000 queries, {cls.__name__}",
+                times_,
+                max(peak, rss_delta),
+                ref,
+                ref_note=f"~{n_ref} queries x {n // n_ref}",
+                note=note,
+            )
+        )
+    return out
+
+
+def _loo(make_model, X, F):
+    errors = []
+    for i in range(X.shape[0]):
+        keep = np.arange(X.shape[0]) != i
+        model = make_model().fit(X[keep], F[keep])
+        errors.append(trajectory_rmse(X[i : i + 1], model.predict(F[i : i + 1])))
+    return float(np.mean(errors))
+
+
+def _loo_reference(kind, X, F, times):
+    errors = []
+    for i in range(X.shape[0]):
+        keep = np.arange(X.shape[0]) != i
+        if kind == "TPGMR":
+            m = R.fit_tpgmr(X[keep], F[keep], times)
+            y = R.predict(m, F[i : i + 1])[0]
+        elif kind == "AlphaTPGMR":
+            m = R.fit_alpha_tpgmr(X[keep], F[keep], times)
+            y = R.predict(m, F[i : i + 1], None, R.step_weights(m))[0]
+        else:
+            m = R.fit_mpgmm(X[keep], F[keep], times)
+            y = R.predict_mpgmm(m, F[i : i + 1])[0]
+        errors.append(np.sqrt(np.mean(np.sum((X[i] - y[0]) ** 2, axis=-1))))
+    return float(np.mean(errors))
+
+
+@case
+def leave_one_out(cfg):
+    if DATA02.is_file():
+        d = load_pbdlib(DATA02)
+        X, F, times, data = d.X, d.frames, PBDLIB_TIMES, "Data02"
+    else:
+        (X, F, times), data = reaching(), "reaching"
+    out = []
+    for cid, cls in (("5a", TPGMR), ("5b", AlphaTPGMR), ("5c", MPGMM)):
+        rmse = _loo(lambda cls=cls: cls(times=times), X, F)
+        times_ = timed(lambda cls=cls: _loo(lambda: cls(times=times), X, F), cfg["loo_repeats"])
+        ref_rmse = []
+        ref = timed(
+            lambda n=cls.__name__, out=ref_rmse: out.append(_loo_reference(n, X, F, times)),
+            1,
+            warmup=0,
+        )
+        peak = peak_mb(lambda cls=cls: _loo(lambda: cls(times=times), X, F))
+        note = f"LOO RMSE {rmse:.4f} (reference {ref_rmse[-1]:.4f})"
+        out.append(
+            row(cid, f"leave-one-out, {cls.__name__}", times_, peak, ref, note=note, data=data)
+        )
+    return out
+
+
+@case
+def large(cfg):
+    n_demos, n_steps = cfg["large_shape"]
+    X, F, times = large_demos(n_demos, n_steps)
+    data = f"{n_demos}x{n_steps}, d=7, P=3, K=8"
+    model = TPGMR(n_components=8, times=times)
+    fit_times = timed(lambda: model.fit(X, F), cfg["large_repeats"], warmup=0)
+    n_iter = model.n_iter_
+    # The reference runs the same number of EM iterations (same algorithm, same stopping rule).
+    ref_fit = timed(lambda: R.fit_tpgmr(X, F, times, n_components=8, max_iter=n_iter), 1, warmup=0)
+    fit_peak = peak_mb(lambda: TPGMR(n_components=8, times=times).fit(X, F))
+    rng = np.random.default_rng(3)
+    q = random_frames(rng, 1000, 3, 7)
+    pred_times = timed(lambda: model.predict(q), cfg["large_repeats"])
+    ref_model = R.fit_tpgmr(X[:2], F[:2], times, n_components=8, max_iter=6)
+    n_ref = 2
+    ref_pred = [t * 1000 / n_ref for t in timed(lambda: R.predict(ref_model, q[:n_ref]), 1)]
+    pred_peak = peak_mb(lambda: model.predict(q))
+    return [
+        row(
+            "6a",
+            "large: fit TPGMR",
+            fit_times,
+            fit_peak,
+            ref_fit,
+            note=f"{n_iter} EM iterations",
+            data=data,
+        ),
+        row(
+            "6b",
+            "large: predict 1,000 queries",
+            pred_times,
+            pred_peak,
+            ref_pred,
+            ref_note=f"~{n_ref} queries x {1000 // n_ref}",
+            data=data,
+        ),
+    ]
+
+
+# -- machine and report --------------------------------------------------------------------------
+def machine():
+    cpu = platform.processor()
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        from threadpoolctl import threadpool_info
+
+        blas = [
+            {k: v for k, v in info.items() if k in ("internal_api", "version", "architecture")}
+            | {"num_threads": info.get("num_threads")}
+            for info in threadpool_info()
+        ]
+    except ImportError:
+        blas = "threadpoolctl not installed"
+    import scipy
+    import sklearn
+
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "cores_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "scikit-learn": sklearn.__version__,
+        "blas": blas,
+        "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
+        "platform": platform.platform(),
+    }
+
+
+def _fmt_time(s):
+    if s is None:
+        return "-"
+    if s < 1e-3:
+        return f"{s * 1e6:.0f} us"
+    if s < 1:
+        return f"{s * 1e3:.1f} ms"
+    return f"{s:.2f} s"
+
+
+def print_table(rows, info):
+    print(f"\nMachine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, ", end="")
+    print(f"NumPy {info['numpy']}, SciPy {info['scipy']}, scikit-learn {info['scikit-learn']}")
+    for b in info["blas"] if isinstance(info["blas"], list) else []:
+        print(
+            f"BLAS: {b.get('internal_api')} {b.get('version')} ({b.get('architecture')}, "
+            f"{b.get('num_threads')} threads); OPENBLAS_CORETYPE={info['OPENBLAS_CORETYPE']}"
+        )
+    print(f"Load average at start: {info['load_average']}\n")
+    head = (
+        f"{'case':5} {'what':36} {'median':>9} {'IQR':>9} {'peak MB':>8} "
+        f"{'reference':>10} {'speed-up':>9} {'target':>9} {'met':>4}"
+    )
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        ref = _fmt_time(r["reference_s"])
+        if r["reference_note"]:
+            ref = "~" + ref
+        speed = "-" if r["speedup"] is None else f"{r['speedup']:.0f}x"
+        met = "" if r["met"] is None else ("yes" if r["met"] else "NO")
+        peak = "-" if r["peak_mb"] is None else f"{r['peak_mb']:.1f}"
+        print(
+            f"{r['case']:5} {r['what'][:36]:36} {_fmt_time(r['median_s']):>9} "
+            f"{_fmt_time(r['iqr_s']):>9} {peak:>8} {ref:>10} {speed:>9} "
+            f"{_fmt_time(r['target_s']):>9} {met:>4}"
+        )
+    notes = [r for r in rows if r["note"] or r["reference_note"]]
+    if notes:
+        print()
+    for r in notes:
+        extra = "; ".join(
+            x for x in (r["note"], r["reference_note"] and "reference " + r["reference_note"]) if x
+        )
+        print(f"  {r['case']}: {extra}")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--quick", action="store_true", help="fewer runs (under 2 minutes)")
+    parser.add_argument("--cases", default="", help="comma-separated case numbers, e.g. 1,4")
+    parser.add_argument("--output", default=None, help="JSON file (default: benchmarks/)")
+    args = parser.parse_args(argv)
+    cfg = {
+        "repeats": 20,
+        "ref_repeats": 3,
+        "ref_queries": 20,
+        "loo_repeats": 5,
+        "large_shape": (100, 1000),
+        "large_repeats": 3,
+    }
+    if args.quick:
+        cfg.update(repeats=8, ref_repeats=1, ref_queries=4, loo_repeats=2, large_repeats=1)
+    wanted = {c.strip() for c in args.cases.split(",") if c.strip()}
+    info = machine()
+    rows = []
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # e.g. EM convergence warnings of the reference's folds
+        for number, func in enumerate(CASES, start=1):
+            if wanted and str(number) not in wanted:
+                continue
+            start = time.perf_counter()
+            new = func(cfg)
+            rows.extend(new)
+            took = time.perf_counter() - start
+            print(f"case {number} ({func.__name__}): {took:.1f} s", flush=True)
+    info["load_average_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
+    info["wall_time_s"] = time.perf_counter() - t0
+    print_table(rows, info)
+    print(f"\nTotal {info['wall_time_s']:.0f} s; load average at the end", info["load_average_end"])
+    suffix = "-quick" if args.quick else ""
+    path = Path(args.output) if args.output else HERE / f"results{suffix}.json"
+    path.write_text(json.dumps({"machine": info, "config": cfg, "results": rows}, indent=2))
+    print(f"Wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
