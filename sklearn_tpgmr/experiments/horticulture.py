@@ -11,6 +11,7 @@ import numpy as np
 from joblib import Parallel, delayed
 from scipy import stats
 from sklearn.base import clone
+from sklearn.utils import Bunch
 
 from ..adapters import SawyerTrajectoryAdapter
 from ..datasets import make_horticulture
@@ -134,9 +135,12 @@ def run_horticulture(
     n = len(study.recordings)
     if progress is not None:
         progress(f"fitting {', '.join(models)} for {n} participants × {len(study.tray)} plants")
+    # Each task gets its participant's recordings and only the tray, bucket and home, not the
+    # whole study: tasks are pickled to workers (processes, Dask) one by one.
+    scene = Bunch(tray=study.tray, bucket=study.bucket, home=study.home)
     per_participant = Parallel(n_jobs=n_jobs)(
         delayed(_participant)(
-            study.recordings[p], np.asarray(study.targets[p]), study, models, adapter
+            study.recordings[p], np.asarray(study.targets[p]), scene, models, adapter
         )
         for p in range(n)
     )
