@@ -27,6 +27,12 @@ __all__ = ["TPGMM", "fit_on_demos", "local_data"]
 # PbDlib runs at least this many EM iterations before testing convergence (nbMinSteps).
 _MIN_ITER = 5
 
+# A component whose effective number of points ``n_k`` falls below this is empty, and one whose
+# covariance has an eigenvalue below this fraction of its largest (in some frame) has collapsed
+# onto a point or a line: EM re-seeds both (see ``_reseed``).
+_MIN_COUNT = 1.0
+_SINGULAR_RTOL = 1e-12
+
 
 def local_data(X, frames, times):
     """Stack ``[t, A_j^{-1}(x - b_j)]`` for every point and frame.
@@ -54,14 +60,22 @@ def _estimate_log_prob(data, weights, means, covariances):
     return np.log(weights) + log_dens.sum(axis=-1)
 
 
+def _diagonal(reg_covar, D):
+    """``reg_covar`` (a float, or per frame and dimension ``(P, D)``) as diagonal matrices."""
+    return np.asarray(reg_covar, dtype=float)[..., None] * np.eye(D)
+
+
 def _m_step(data, resp, reg_covar):
-    """Priors, per-frame means and regularised covariances from responsibilities (N, K)."""
+    """Priors, per-frame means and regularised covariances from responsibilities (N, K).
+
+    ``reg_covar`` is a float or, per frame and dimension, ``(P, D)``.
+    """
     N, P, D = data.shape
     nk = resp.sum(axis=0) + 10 * np.finfo(float).eps
     means = np.einsum("nk,npd->kpd", resp, data) / nk[:, None, None]
     diff = data[None] - means[:, None]  # (K, N, P, D)
     covariances = np.einsum("kn,knpi,knpj->kpij", resp.T, diff, diff) / nk[:, None, None, None]
-    covariances = G.symmetrize(covariances) + reg_covar * np.eye(D)
+    covariances = G.symmetrize(covariances) + _diagonal(reg_covar, D)
     return nk / N, means, covariances
 
 
@@ -85,7 +99,7 @@ def _init_time(data, n_components, reg_covar):
     covariances = np.einsum("kn,knpi,knpj->kpij", resp.T, diff, diff) / (
         counts[:, None, None, None] - 1
     )
-    covariances = G.symmetrize(covariances) + reg_covar * np.eye(D)
+    covariances = G.symmetrize(covariances) + _diagonal(reg_covar, D)
     return counts / counts.sum(), means, covariances
 
 
@@ -102,11 +116,83 @@ def _init_resp(data, n_components, init_params, random_state):
     return resp / resp.sum(axis=1, keepdims=True)
 
 
+def regularization_scale(data, reg_covar_scale="absolute"):
+    """Per-frame, per-dimension factors of ``reg_covar``: ``(P, D)`` from local data ``(N, P, D)``.
+
+    ``"absolute"``: ones (``reg_covar`` is in the units of the data, as PbDlib). ``"relative"``:
+    the variance of the time stamps for the time dimension and, in every frame, the mean
+    variance of the local coordinates for its spatial dimensions, so that ``reg_covar`` is a
+    fraction of the data's spread and the model does not depend on the units (it is the same
+    model for positions in metres or in millimetres, or times in seconds or in steps). Shared by
+    every estimator built on a TP-GMM (EM, the ``"gmr"`` fusion and the frame relevance).
+    """
+    P, D = data.shape[1:]
+    if reg_covar_scale == "absolute":
+        return np.ones((P, D))
+    variance = data.var(axis=0)  # (P, D)
+    spatial = variance[:, 1:].mean(axis=1)
+    if not (variance[0, 0] > 0 and np.all(spatial > 0)):
+        what = f"the local coordinates in frame {int(np.argmin(spatial))}"
+        if not variance[0, 0] > 0:
+            what = "the time stamps"
+        raise ValueError(
+            f"reg_covar_scale='relative' scales reg_covar by the data's variance, but {what} do "
+            "not vary; use reg_covar_scale='absolute'."
+        )
+    return np.column_stack([np.full(P, variance[0, 0]), np.repeat(spatial[:, None], D - 1, 1)])
+
+
+def _degenerate(weights, covariances, N):
+    """Components that are empty (``n_k < 1``) or whose covariance is singular in some frame."""
+    eig = np.linalg.eigvalsh(covariances)  # (K, P, D), ascending
+    singular = np.any(~(eig[..., 0] > _SINGULAR_RTOL * eig[..., -1]), axis=1)
+    return (weights * N < _MIN_COUNT) | singular
+
+
+def _reseed(data, weights, means, covariances, bad):
+    """Move the degenerate components ``bad`` onto the points the other components explain worst.
+
+    Each re-seeded component is centred, in every frame, on one of those points, with the
+    prior-weighted average covariance of the healthy components and the prior ``1 / K``.
+    """
+    good = ~bad
+    if not np.any(good):
+        raise ValueError(
+            "every component of the mixture collapsed (its covariance is singular in some frame): "
+            "the local data are degenerate, e.g. a coordinate that never varies. Set reg_covar > 0 "
+            "or use fewer components."
+        )
+    log_norm = logsumexp(
+        _estimate_log_prob(data, weights[good], means[good], covariances[good]), axis=1
+    )
+    worst = np.argsort(log_norm, kind="stable")[: np.count_nonzero(bad)]
+    weights, means, covariances = weights.copy(), means.copy(), covariances.copy()
+    means[bad] = data[worst]
+    covariances[bad] = np.average(covariances[good], axis=0, weights=weights[good])
+    weights[bad] = 1.0 / weights.shape[0]
+    return weights / weights.sum(), means, covariances
+
+
+def _repair(data, weights, means, covariances, n_iter, reseeds):
+    """Re-seed the degenerate components, if any, recording ``(n_iter, count)`` in ``reseeds``."""
+    bad = _degenerate(weights, covariances, data.shape[0])
+    if not np.any(bad):
+        return weights, means, covariances
+    reseeds.append((n_iter, int(np.count_nonzero(bad))))
+    return _reseed(data, weights, means, covariances, bad)
+
+
 def fit_tpgmm(
     data, *, n_components, init_params, reg_covar, tol, max_iter, random_state, verbose=0
 ):
-    """EM for a TP-GMM on local data ``(N, P, D)``; returns a dict of fitted arrays."""
-    N = data.shape[0]
+    """EM for a TP-GMM on local data ``(N, P, D)``; returns a dict of fitted arrays.
+
+    ``reg_covar`` is a float, or per frame and dimension ``(P, D)`` (see
+    :func:`regularization_scale`). A component that empties or collapses is re-seeded at the
+    points the model explains worst, with a :class:`~sklearn.exceptions.ConvergenceWarning`;
+    one left with fewer than ``D + 1`` points' worth of data is kept, regularised, with a warning.
+    """
+    N, P, D = data.shape
     if n_components > N:
         raise ValueError(f"n_components={n_components} is larger than the number of points ({N}).")
     rng = check_random_state(random_state)
@@ -116,6 +202,8 @@ def fit_tpgmm(
         resp = _init_resp(data, n_components, init_params, rng)
         weights, means, covariances = _m_step(data, resp, reg_covar)
 
+    reseeds = []  # (iteration, number of components re-seeded after its M-step); 0 = init
+    weights, means, covariances = _repair(data, weights, means, covariances, 0, reseeds)
     lower_bounds = []
     converged = False
     for n_iter in range(1, max_iter + 1):
@@ -127,9 +215,31 @@ def fit_tpgmm(
         lower_bounds.append(float(np.mean(log_norm)))
         if verbose:
             print(f"EM iteration {n_iter}: average log-likelihood {lower_bounds[-1]:.6f}")
-        if n_iter > _MIN_ITER and lower_bounds[-1] - lower_bounds[-2] < tol:
+        weights, means, covariances = _repair(data, weights, means, covariances, n_iter, reseeds)
+        # The first comparison after a re-seeding spans it (and may go down): it is no test.
+        after = reseeds[-1][0] + 1 if reseeds else 0
+        if n_iter > max(_MIN_ITER, after) and lower_bounds[-1] - lower_bounds[-2] < tol:
             converged = True
             break
+    if reseeds:
+        warnings.warn(
+            f"EM re-seeded {sum(n for _, n in reseeds)} component(s) that emptied (less than "
+            f"{_MIN_COUNT:g} point's worth of data) or collapsed (a singular covariance), after "
+            f"iteration(s) {[i for i, _ in reseeds][:10]} (0 = the initialisation): the data may "
+            "support fewer components. Use fewer components or a larger reg_covar.",
+            ConvergenceWarning,
+            stacklevel=5,
+        )
+    thin = np.flatnonzero(weights * N < D + 1)
+    if thin.size:
+        warnings.warn(
+            f"component(s) {thin.tolist()} of the mixture hold only "
+            f"{np.round(weights[thin] * N, 2).tolist()} points' worth of data, fewer than the "
+            f"{D + 1} a full covariance over [t, x] needs: reg_covar alone keeps them positive "
+            "definite. Use fewer components.",
+            ConvergenceWarning,
+            stacklevel=5,
+        )
     if not converged:
         warnings.warn(
             f"EM did not converge in max_iter={max_iter} iterations (last change of the average "
@@ -168,11 +278,13 @@ def fit_on_demos(estimator, X, frames):
     frames = check_frames(frames, n_demos=n_demos, n_steps=n_steps, n_features=d)
     estimator.times_ = resolve_times(estimator.times, n_steps)
     data = local_data(X, frames, estimator.times_)
+    scale = regularization_scale(data, estimator.reg_covar_scale)
+    estimator.reg_covar_ = estimator.reg_covar * scale
     fitted = fit_tpgmm(
         data,
         n_components=estimator.n_components,
         init_params=estimator.init_params,
-        reg_covar=estimator.reg_covar,
+        reg_covar=estimator.reg_covar_,
         tol=estimator.tol,
         max_iter=estimator.max_iter,
         random_state=estimator.random_state,
@@ -201,7 +313,16 @@ class TPGMM(DensityMixin, BaseEstimator):
         ``"time"``: K equal time bins (PbDlib's ``init_tensorGMM_timeBased``); ``"kmeans"``:
         k-means on the stacked local data; ``"random"``: random responsibilities.
     reg_covar : float, default=1e-4
-        Added to every covariance diagonal (absolute, in the units of the local data).
+        Added to every covariance diagonal; see ``reg_covar_scale`` for its units.
+    reg_covar_scale : {"absolute", "relative"}, default="absolute"
+        ``"absolute"``: ``reg_covar`` is in the units of the local data ``[t, local x]`` and
+        added as is (PbDlib's convention). The model then depends on the units: positions in
+        millimetres instead of metres (frames' origins with them) see a regulariser a million
+        times smaller relative to their spread. ``"relative"``: ``reg_covar`` is a fraction of
+        the data's variance (of the time stamps for time and, per frame, the mean variance of
+        the local coordinates), so that a change of units of the positions or of the times
+        scales the fitted model and its outputs exactly with it. The regulariser used is
+        ``reg_covar_``.
     tol : float, default=1e-5
         EM stops when the average log-likelihood improves by less than ``tol`` (after 5
         iterations, as PbDlib).
@@ -234,10 +355,23 @@ class TPGMM(DensityMixin, BaseEstimator):
         Frames ``P`` per demonstration.
     times_ : ndarray of shape (n_steps,)
         Time stamps used.
+    reg_covar_ : ndarray of shape (n_frames, n_features + 1)
+        The regulariser added to the diagonal of the covariances in each frame, over
+        ``[t, local x]``: ``reg_covar`` times the factors of ``reg_covar_scale``.
 
     See Also
     --------
     TPGMR : regression on this model.
+
+    Notes
+    -----
+    A component that empties (less than one point's worth of responsibility) or collapses (a
+    singular covariance, possible with ``reg_covar=0``) during EM is re-seeded on the points the
+    other components explain worst, with a :class:`~sklearn.exceptions.ConvergenceWarning`;
+    one left with fewer than ``n_features + 2`` points' worth of data (too few for a full
+    covariance over ``[t, x]``) is kept, its covariance held positive definite by
+    ``reg_covar``, also with a warning. Neither happens on data that support the number of
+    components, where EM is PbDlib's.
 
     References
     ----------
@@ -259,6 +393,7 @@ class TPGMM(DensityMixin, BaseEstimator):
         "times": ["array-like", None],
         "init_params": [StrOptions({"time", "kmeans", "random"})],
         "reg_covar": [Interval(numbers.Real, 0.0, None, closed="left")],
+        "reg_covar_scale": [StrOptions({"absolute", "relative"})],
         "tol": [Interval(numbers.Real, None, None, closed="neither")],
         "max_iter": [Interval(numbers.Integral, _MIN_ITER + 1, None, closed="left")],
         "random_state": ["random_state"],
@@ -272,6 +407,7 @@ class TPGMM(DensityMixin, BaseEstimator):
         times=None,
         init_params="time",
         reg_covar=1e-4,
+        reg_covar_scale="absolute",
         tol=1e-5,
         max_iter=100,
         random_state=None,
@@ -281,6 +417,7 @@ class TPGMM(DensityMixin, BaseEstimator):
         self.times = times
         self.init_params = init_params
         self.reg_covar = reg_covar
+        self.reg_covar_scale = reg_covar_scale
         self.tol = tol
         self.max_iter = max_iter
         self.random_state = random_state

@@ -233,6 +233,15 @@ class MPGMM(RegressorMixin, BaseEstimator):
     (nearly minimum-norm) solution, and parameters that do not vary across the demonstrations,
     such as a fixed frame, are absorbed by the constant.
 
+    Unlike TP-GMR, the model is not equivariant to translations or to changes of units: moving
+    every demonstration and frame by one rigid transform, or scaling positions and origins by
+    ``s``, changes ``Ω`` by a linear map that is not orthogonal (the translation mixes the
+    origins with the constant; the scale weighs the origins against the orientation entries),
+    and the ridge ``λI`` and the minimum-norm solution are not invariant to such maps. Only
+    rotations about the global origin, which act orthogonally on ``Ω`` and on ``[t, x]``,
+    transform the reproductions exactly (to round-off). ``reg_covar`` is therefore absolute,
+    in the units of the data and of ``Ω``.
+
     References
     ----------
     S. Calinon, T. Alizadeh and D. G. Caldwell, "On improving the extrapolation capability of
@@ -261,7 +270,8 @@ class MPGMM(RegressorMixin, BaseEstimator):
     """
 
     _parameter_constraints: dict = {
-        **TPGMM._parameter_constraints,
+        # TPGMM's, but reg_covar is absolute here (no reg_covar_scale): see the Notes.
+        **{k: v for k, v in TPGMM._parameter_constraints.items() if k != "reg_covar_scale"},
         "task_parameters": [StrOptions({"position_orientation", "position"})],
     }
 

@@ -29,7 +29,7 @@ from ._validation import (
 )
 from .frames import split
 from .metrics import trajectory_rmse
-from .mixture import TPGMM, fit_on_demos
+from .mixture import TPGMM, fit_on_demos, regularization_scale
 from .relevance import (
     frame_relevance_weights,
     log_relevance,
@@ -247,7 +247,14 @@ class TPGMR(RegressorMixin, BaseEstimator):
         EM initialisation (see :class:`TPGMM`).
     reg_covar : float, default=1e-4
         Added to every covariance diagonal in EM and, with ``fusion="gmr"``, to each frame's GMR
-        output covariance before the product. Absolute, in the units of the local data.
+        output covariance before the product; see ``reg_covar_scale`` for its units.
+    reg_covar_scale : {"absolute", "relative"}, default="absolute"
+        ``"absolute"``: ``reg_covar`` is in the units of the local data ``[t, local x]``
+        (PbDlib's convention), so the reproductions depend on the units: scaling the positions
+        and the frames' origins by ``s`` scales the reproductions by ``s`` only up to the
+        regulariser's effect, which grows as ``s`` shrinks. ``"relative"``: ``reg_covar`` is a
+        fraction of the data's variance (see :class:`TPGMM`), and the reproductions scale
+        exactly with the positions (and do not change when the times are rescaled).
     tol : float, default=1e-5
         EM convergence threshold on the average log-likelihood.
     max_iter : int, default=100
@@ -289,6 +296,8 @@ class TPGMR(RegressorMixin, BaseEstimator):
         Frames ``P`` per demonstration.
     times_ : ndarray of shape (n_steps,)
         Time stamps used for fitting and, by default, for prediction.
+    reg_covar_ : ndarray of shape (n_frames, n_features + 1)
+        The regulariser added to the covariance diagonals in each frame, over ``[t, local x]``.
 
     See Also
     --------
@@ -327,6 +336,7 @@ class TPGMR(RegressorMixin, BaseEstimator):
         fusion="product",
         init_params="time",
         reg_covar=1e-4,
+        reg_covar_scale="absolute",
         tol=1e-5,
         max_iter=100,
         random_state=None,
@@ -339,6 +349,7 @@ class TPGMR(RegressorMixin, BaseEstimator):
         self.fusion = fusion
         self.init_params = init_params
         self.reg_covar = reg_covar
+        self.reg_covar_scale = reg_covar_scale
         self.tol = tol
         self.max_iter = max_iter
         self.random_state = random_state
@@ -385,12 +396,12 @@ class TPGMR(RegressorMixin, BaseEstimator):
         """GMR on time inside each frame, as ``[vec(Π), Π m]`` per step: ``(P, d*d + d, T)``.
 
         ``m`` and ``Π`` are the mean and the precision of the frame's GMR output (its covariance
-        plus ``reg_covar``) at each of ``times``.
+        plus the frame's spatial ``reg_covar_``) at each of ``times``.
         """
         means = np.swapaxes(self.means_, 0, 1)[:, None]  # (P, 1, K, D)
         covs = np.swapaxes(self.covariances_, 0, 1)[:, None]
         mean, cov = G.gmr(self._log_weights_, means, covs, times[None, :, None])
-        cov = cov + self.reg_covar * np.eye(cov.shape[-1])
+        cov = cov + self.reg_covar_[:, None, 1:, None] * np.eye(cov.shape[-1])
         precision = G.symmetrize(G.inv_spd(cov, "frame GMR covariance"))  # (P, T, d, d)
         P, T, d = mean.shape
         info = np.einsum("ptij,ptj->pit", precision, mean)
@@ -610,7 +621,10 @@ class AlphaTPGMR(TPGMR):
         Measure ``m`` of a relevance covariance: determinant (paper) or spectral norm (the
         authors' code).
     relevance_reg : float, default=1e-2
-        Added to the diagonal of each per-step relevance covariance (maximum-likelihood estimate).
+        Added to the diagonal of each per-step relevance covariance (maximum-likelihood estimate),
+        in the units of ``reg_covar_scale``: as is (``"absolute"``), or times the mean variance
+        of the frame's local coordinates (``"relative"``, which leaves α unchanged by a change of
+        units).
     smoothing_window : int, default=11
         Odd length, in steps, of the centred moving average applied to α (the paper's smoothing
         step); 1 turns it off. It must not exceed the number of steps.
@@ -629,6 +643,9 @@ class AlphaTPGMR(TPGMR):
         EM initialisation.
     reg_covar : float, default=1e-4
         EM covariance regularisation (see :class:`TPGMR`).
+    reg_covar_scale : {"absolute", "relative"}, default="absolute"
+        Units of ``reg_covar`` and ``relevance_reg``: as given, or fractions of the data's
+        variance (see :class:`TPGMR`).
     tol : float, default=1e-5
         EM convergence threshold.
     max_iter : int, default=100
@@ -670,6 +687,8 @@ class AlphaTPGMR(TPGMR):
         Frames ``P`` per demonstration.
     times_ : ndarray of shape (n_steps,)
         Time stamps used.
+    reg_covar_ : ndarray of shape (n_frames, n_features + 1)
+        The regulariser added to the covariance diagonals in each frame, over ``[t, local x]``.
     relevance_covariances_ : ndarray of shape (n_frames, n_steps, n_features, n_features)
         Per-step covariances of the demonstrations in each frame (eq. 6).
     gamma_ : float
@@ -730,6 +749,7 @@ class AlphaTPGMR(TPGMR):
         fusion="product",
         init_params="time",
         reg_covar=1e-4,
+        reg_covar_scale="absolute",
         tol=1e-5,
         max_iter=100,
         random_state=None,
@@ -743,6 +763,7 @@ class AlphaTPGMR(TPGMR):
             fusion=fusion,
             init_params=init_params,
             reg_covar=reg_covar,
+            reg_covar_scale=reg_covar_scale,
             tol=tol,
             max_iter=max_iter,
             random_state=random_state,
@@ -803,7 +824,8 @@ class AlphaTPGMR(TPGMR):
         self._prepare_reproduction()
         n, T = X.shape[:2]
         local = data.reshape(n, T, self.n_frames_in_, -1)[..., 1:]
-        self.relevance_covariances_ = relevance_covariances(local, self.relevance_reg)
+        scale = regularization_scale(data, self.reg_covar_scale)[:, 1, None, None, None]
+        self.relevance_covariances_ = relevance_covariances(local, self.relevance_reg * scale)
         self._log_relevance_ = log_relevance(self.relevance_covariances_, self.relevance)
         if self.gamma == "auto":
             self.gamma_, self.gamma_search_ = self._tune_gamma(X, frames, bounds)

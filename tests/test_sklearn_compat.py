@@ -377,6 +377,7 @@ def test_clone_get_and_set_params(data):
         "fusion",
         "init_params",
         "reg_covar",
+        "reg_covar_scale",
         "tol",
         "max_iter",
         "random_state",
