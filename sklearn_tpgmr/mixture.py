@@ -33,6 +33,11 @@ _MIN_ITER = 5
 _MIN_COUNT = 1.0
 _SINGULAR_RTOL = 1e-12
 
+_LOG_2PI = np.log(2.0 * np.pi)
+# EM works through the points in blocks whose largest temporary holds about this many doubles
+# (512 kB, cache-sized); small data sets are a single block.
+_EM_BLOCK_DOUBLES = 2**16
+
 
 def local_data(X, frames, times):
     """Stack ``[t, A_j^{-1}(x - b_j)]`` for every point and frame.
@@ -48,7 +53,15 @@ def local_data(X, frames, times):
     data : ndarray of shape (n_demos * n_steps, P, d + 1)
         Time in column 0, local coordinates after it (paper eq. 2 with the time block of A = 1).
     """
-    local = to_local(X, frames)
+    if frames.ndim == 4:
+        # One inverse per demonstration and frame, applied to all its steps (to_local solves a
+        # system per point).
+        A, b = frames[..., :-1, :-1], frames[..., :-1, -1]
+        B = np.linalg.inv(A)  # (n, P, d, d)
+        diff = X[:, None, :, :] - b[:, :, None, :]  # (n, P, T, d)
+        local = np.matmul(diff, np.swapaxes(B, -1, -2)).transpose(0, 2, 1, 3)
+    else:
+        local = to_local(X, frames)
     n, T, P, d = local.shape
     t = np.broadcast_to(times[None, :, None, None], (n, T, P, 1))
     return np.concatenate([t, local], axis=-1).reshape(n * T, P, d + 1)
@@ -56,8 +69,72 @@ def local_data(X, frames, times):
 
 def _estimate_log_prob(data, weights, means, covariances):
     """``log π_i + Σ_j log N(x^(j) | μ_i^(j), Σ_i^(j))`` of shape (N, K)."""
-    log_dens = G.log_pdf(data[:, None, :, :], means[None], covariances[None])  # (N, K, P)
-    return np.log(weights) + log_dens.sum(axis=-1)
+    return _log_prob(_features(data), weights, means, covariances).T
+
+
+def _features(data):
+    """Local data ``(N, P, D)`` as one row per frame and dimension, ``(P * D, N)``.
+
+    EM works on this layout: every element-wise pass then runs along the points.
+    """
+    return np.ascontiguousarray(data.reshape(data.shape[0], -1).T)
+
+
+def _log_prob(xt, weights, means, covariances):
+    """``log π_i + Σ_j log N(...)`` of shape (K, N) from :func:`_features` ``(P * D, N)``.
+
+    With ``W = L^{-1}`` (``Σ = L L^T``) the Mahalanobis terms are ``||W x - W μ||²``: one
+    matrix product of the factors of every component and frame (block-diagonal over frames)
+    with the points, squared and summed over dimensions and frames by a second product.
+    """
+    K, P, D = means.shape
+    N = xt.shape[1]
+    L = G.cholesky(covariances)
+    W = np.linalg.inv(L)  # (K, P, D, D), lower triangular
+    log_det = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(axis=(-1, -2))  # (K,)
+    const = (np.log(weights) - 0.5 * (P * D * _LOG_2PI + log_det))[:, None]
+    factors = np.zeros((P, K, D, P, D))
+    for p in range(P):
+        factors[p, :, :, p] = W[:, p]
+    factors = factors.reshape(P * K * D, P * D)
+    centres = np.einsum("kpij,kpj->pki", W, means).reshape(P * K * D, 1)
+    sums = np.zeros((K, P, K, D))
+    sums[np.arange(K), :, np.arange(K)] = 1.0
+    sums = sums.reshape(K, P * K * D)
+    out = np.empty((K, N))
+    step = max(1, _EM_BLOCK_DOUBLES // (P * K * D))
+    for start in range(0, N, step):
+        z = factors @ xt[:, start : start + step]
+        z -= centres
+        z *= z
+        out[:, start : start + step] = const - 0.5 * (sums @ z)
+    return out
+
+
+def _normalize(log_prob):
+    """Log-normaliser (N,) and responsibilities (K, N) of log-probabilities (K, N)."""
+    top = log_prob.max(axis=0)
+    resp = np.exp(log_prob - top)
+    total = resp.sum(axis=0)
+    resp /= total
+    return np.log(total) + top, resp
+
+
+def _scatter(xt, resp, means):
+    """``Σ_n r_kn (x_n^(j) - μ_k^(j))(x_n^(j) - μ_k^(j))^T``: (K, P, D, D), block by block.
+
+    ``xt`` from :func:`_features`, ``resp`` (K, N).
+    """
+    K, P, D = means.shape
+    N = xt.shape[1]
+    centres = means.reshape(K, P * D, 1)
+    out = np.zeros((K, P, D, D))
+    step = max(1, _EM_BLOCK_DOUBLES // (K * P * D))
+    for start in range(0, N, step):
+        diff = xt[:, start : start + step] - centres  # (K, P * D, n)
+        weighted = (diff * resp[:, None, start : start + step]).reshape(K, P, D, -1)
+        out += np.matmul(weighted, np.swapaxes(diff.reshape(K, P, D, -1), -1, -2))
+    return out
 
 
 def _diagonal(reg_covar, D):
@@ -70,11 +147,16 @@ def _m_step(data, resp, reg_covar):
 
     ``reg_covar`` is a float or, per frame and dimension, ``(P, D)``.
     """
-    N, P, D = data.shape
-    nk = resp.sum(axis=0) + 10 * np.finfo(float).eps
-    means = np.einsum("nk,npd->kpd", resp, data) / nk[:, None, None]
-    diff = data[None] - means[:, None]  # (K, N, P, D)
-    covariances = np.einsum("kn,knpi,knpj->kpij", resp.T, diff, diff) / nk[:, None, None, None]
+    return _m_step_features(_features(data), data.shape[1:], resp.T, reg_covar)
+
+
+def _m_step_features(xt, shape, resp, reg_covar):
+    """:func:`_m_step` on :func:`_features` ``(P * D, N)`` with responsibilities (K, N)."""
+    P, D = shape
+    N = xt.shape[1]
+    nk = resp.sum(axis=1) + 10 * np.finfo(float).eps
+    means = (resp @ xt.T).reshape(-1, P, D) / nk[:, None, None]
+    covariances = _scatter(xt, resp, means) / nk[:, None, None, None]
     covariances = G.symmetrize(covariances) + _diagonal(reg_covar, D)
     return nk / N, means, covariances
 
@@ -91,14 +173,12 @@ def _init_time(data, n_components, reg_covar):
             f"{n_components} time bins; found bin counts {counts.tolist()}. Use fewer components "
             "or more time steps."
         )
-    resp = (labels[:, None] == np.arange(n_components)).astype(float)
+    resp = (labels == np.arange(n_components)[:, None]).astype(float)  # (K, N)
     N, P, D = data.shape
-    means = np.einsum("nk,npd->kpd", resp, data) / counts[:, None, None]
-    diff = data[None] - means[:, None]
+    xt = _features(data)
+    means = (resp @ xt.T).reshape(-1, P, D) / counts[:, None, None]
     # Unbiased (N - 1) scatter, as MATLAB's cov().
-    covariances = np.einsum("kn,knpi,knpj->kpij", resp.T, diff, diff) / (
-        counts[:, None, None, None] - 1
-    )
+    covariances = _scatter(xt, resp, means) / (counts[:, None, None, None] - 1)
     covariances = G.symmetrize(covariances) + _diagonal(reg_covar, D)
     return counts / counts.sum(), means, covariances
 
@@ -206,11 +286,10 @@ def fit_tpgmm(
     weights, means, covariances = _repair(data, weights, means, covariances, 0, reseeds)
     lower_bounds = []
     converged = False
+    xt = _features(data)
     for n_iter in range(1, max_iter + 1):
-        log_prob = _estimate_log_prob(data, weights, means, covariances)
-        log_norm = logsumexp(log_prob, axis=1)
-        resp = np.exp(log_prob - log_norm[:, None])
-        weights, means, covariances = _m_step(data, resp, reg_covar)
+        log_norm, resp = _normalize(_log_prob(xt, weights, means, covariances))
+        weights, means, covariances = _m_step_features(xt, (P, D), resp, reg_covar)
         # PbDlib records the log-likelihood of the model before this M-step.
         lower_bounds.append(float(np.mean(log_norm)))
         if verbose:
