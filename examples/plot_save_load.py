@@ -9,7 +9,10 @@ persistence routes works; the question is which one is *safe* for a file that ha
 
 * `skops <https://skops.readthedocs.io>`__ (``skops.io``) stores the model in a format that is
   not executed when loaded: it rebuilds only the types you say you trust and refuses the rest.
-  Use it for every file you did not write yourself.
+  :mod:`sklearn_tpgmr.persistence` wraps it: :func:`~sklearn_tpgmr.persistence.dump`, and
+  :func:`~sklearn_tpgmr.persistence.load`, which trusts exactly the package's own types
+  (:func:`~sklearn_tpgmr.persistence.trusted_types`). Use it for every file you did not write
+  yourself.
 * ``pickle`` and ``joblib`` run whatever code the file asks for while loading it. Use them only
   for files you wrote, and check a hash before loading.
 """
@@ -27,39 +30,38 @@ import skops.io as sio
 
 from sklearn_tpgmr import AlphaTPGMR
 from sklearn_tpgmr.datasets import make_reaching
+from sklearn_tpgmr.persistence import dump, load, trusted_types
 
 data = make_reaching(random_state=0)
 model = AlphaTPGMR(n_components=3, gamma="auto").fit(data.X, data.frames)
 folder = Path(tempfile.mkdtemp())
 
 # %%
-# skops: look before you trust
-# ----------------------------
-# ``get_untrusted_types`` lists the types a file would build that skops does not trust by
-# default. For a model written by this package, that is the package's estimator class, nothing
-# else: read the list, and pass it as ``trusted=`` only if it holds what you expect.
+# skops: trust only what you expect
+# ---------------------------------
+# ``skops.io.get_untrusted_types`` lists the types a file would build that skops does not trust
+# by default. For a model written by this package, that is the package's estimator class and
+# nothing else. :func:`~sklearn_tpgmr.persistence.load` passes skops an explicit allow-list, the
+# package's types, so there is nothing to decide by hand for the package's own models.
 path = folder / "reaching.skops"
-sio.dump(model, path)
-unknown = sio.get_untrusted_types(file=path)
-print(unknown)
+dump(model, path)
+print(sio.get_untrusted_types(file=path))
+print(set(sio.get_untrusted_types(file=path)) <= set(trusted_types()))
 
-expected = {"sklearn_tpgmr.regression.AlphaTPGMR", "sklearn_tpgmr.regression.TPGMR"}
-assert set(unknown) <= expected, f"unexpected types in {path}: {unknown}"
-loaded = sio.load(path, trusted=unknown)
-
+loaded = load(path)
 same = np.array_equal(loaded.predict(data.frames), model.predict(data.frames))
 print(f"identical reproductions after loading: {same}")
 
 # %%
 # A file that asks for more is refused. Here a model is given a reference to ``os.system``
-# before being saved — as a tampered file would. Loading it with the trusted list of a genuine
-# model raises, and nothing from the file is run.
+# before being saved — as a tampered file would. Loading it raises before anything from the file
+# is run; the message names the type that was not trusted.
 tampered = AlphaTPGMR(n_components=3, gamma=-1.0).fit(data.X, data.frames)
 tampered.on_load = os.system
-sio.dump(tampered, folder / "tampered.skops")
+dump(tampered, folder / "tampered.skops")
 print(sio.get_untrusted_types(file=folder / "tampered.skops"))
 try:
-    sio.load(folder / "tampered.skops", trusted=["sklearn_tpgmr.regression.AlphaTPGMR"])
+    load(folder / "tampered.skops")
 except sio.exceptions.UntrustedTypesFoundException as error:
     print(f"refused: {error}")
 
