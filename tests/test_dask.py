@@ -152,6 +152,21 @@ def test_extrapolation_grid(client, reaching):
     assert np.array_equal(serial["frames"], distributed["frames"])
 
 
+@pytest.mark.parametrize("model", [TPGMR(), AlphaTPGMR(gamma=-1.0, fusion="gmr")])
+def test_batched_predict_over_many_queries(client, reaching, model):
+    rng = np.random.default_rng(0)
+    queries = np.repeat(reaching.frames[:1], 500, axis=0)
+    queries[:, 0, :2, 2] += rng.uniform(-2.0, 2.0, (500, 2))  # start frames moved about
+    fitted = model.set_params(batch_size=64).fit(reaching.X, reaching.frames)
+    serial_mean, serial_cov = fitted.predict(queries, return_cov=True)
+    distributed_mean, distributed_cov = _on_cluster(
+        client, lambda: fitted.set_params(n_jobs=-1).predict(queries, return_cov=True)
+    )
+    assert distributed_mean.shape == (500, 200, 2)
+    assert np.array_equal(distributed_mean, serial_mean)
+    assert np.array_equal(distributed_cov, serial_cov)
+
+
 def test_horticulture_participants(client):
     study = make_horticulture(n_participants=3, random_state=0)
     serial = run_horticulture(study, n_steps=50)
