@@ -45,7 +45,7 @@ def _reproduce_reaching(args):
     else:
         try:
             data = load_pbdlib(args.data)
-        except (FileNotFoundError, ValueError) as exc:
+        except (OSError, ValueError) as exc:  # the loaders name the file and the problem
             _say(f"error: --data: {exc}")
             return 2
         source = str(args.data)
@@ -130,8 +130,16 @@ def _reproduce_horticulture(args):
     else:
         try:
             study = load_horticulture(args.data)
-        except (FileNotFoundError, ValueError) as exc:
+        except (OSError, ValueError) as exc:
             _say(f"error: --data: {exc}")
+            return 2
+        except (KeyError, TypeError, IndexError) as exc:
+            manifest = Path(args.data) / "study.json"
+            _say(f"error: --data: {manifest} is not a study manifest ({exc!r}).")
+            return 2
+        problem = _unreadable_recording(study.recordings)
+        if problem is not None:
+            _say(f"error: --data: {problem}")
             return 2
         source = str(args.data)
     print(f"Horticultural sorting (Sena, Michael and Howard, IROS 2019, section V-C) on {source}.")
@@ -163,6 +171,24 @@ def _reproduce_horticulture(args):
         print('Figures skipped: pip install "sklearn-tpgmr[plot]" to get them.')
     _say(f"total {time.perf_counter() - start:.1f} s")
     return 0
+
+
+def _unreadable_recording(recordings):
+    """The first recording file the Sawyer reader rejects, as its message; None if all read.
+
+    Read once before the experiment starts, so that a truncated, empty or binary file stops the
+    command with the reader's message (which names the file) rather than a traceback midway.
+    """
+    from .adapters.sawyer import read_recording
+
+    for participant in recordings:
+        for recording in participant:
+            source, hand = recording if isinstance(recording, tuple) else (recording, None)
+            try:
+                read_recording(source, hand_source=hand)
+            except (OSError, ValueError, ImportError) as exc:
+                return str(exc)
+    return None
 
 
 # Experiments ``reproduce`` can run: name -> (function of the parsed arguments, help text).
@@ -219,6 +245,11 @@ def main(argv=None):
     """Entry point of ``python -m sklearn_tpgmr`` and of the ``sklearn-tpgmr`` script."""
     args = build_parser().parse_args(argv)
     if args.command == "reproduce":
+        try:  # before any work: an --out that cannot be a folder fails now, not after the run
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            _say(f"error: --out: {args.out} cannot be used as the output folder ({exc}).")
+            return 2
         return TASKS[args.task][0](args)
     return 2  # argparse rejects unknown commands before this
 

@@ -12,6 +12,10 @@ from scipy.sparse import issparse
 # Above this condition number an orientation block cannot be inverted reliably in float64.
 MAX_FRAME_CONDITION = 1e12
 
+# Above this magnitude the squares that covariances and precisions hold leave float64's range
+# (about 1e308) once summed over many points: no physical unit gets near it.
+MAX_ABS_VALUE = 1e100
+
 _RAGGED_HINT = (
     " Demonstrations must share one number of steps: resample them first with "
     "sklearn_tpgmr.preprocessing.resample_demos(demos, n_steps) or "
@@ -58,6 +62,13 @@ def _check_finite(array, name):
         raise ValueError(
             f"{name} must be finite; found NaN or inf ({np.count_nonzero(~np.isfinite(array))} "
             f"values, the first at index {tuple(int(i) for i in bad)})."
+        )
+    if array.size and (array.max() > MAX_ABS_VALUE or array.min() < -MAX_ABS_VALUE):
+        bad = tuple(int(i) for i in np.argwhere(np.abs(array) > MAX_ABS_VALUE)[0])
+        raise ValueError(
+            f"{name} holds values too large for float64 arithmetic: {name}[{bad}] = "
+            f"{array[bad]:.3g}, beyond +-{MAX_ABS_VALUE:.0e} (covariances hold their squares). "
+            "Rescale the data, e.g. change its units."
         )
 
 

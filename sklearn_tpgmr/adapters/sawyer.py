@@ -74,6 +74,8 @@ _ROSTOPIC_DATA = "field.data"
 _TRUE = {"true", "1", "1.0"}
 _FALSE = {"false", "0", "0.0"}
 _BAG_SUFFIXES = {".bag", ".db3", ".mcap"}
+# Larger magnitudes are no pose, time stamp (integer nanoseconds are kept apart) or hand value.
+_MAX_ABS = 1e100
 _TWO_PI = 2.0 * np.pi
 
 
@@ -105,8 +107,18 @@ def _read_csv(path):
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file.")
-    with open(path, newline="") as handle:
-        lines = [row for row in csv.reader(handle)]
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            reader = csv.reader(handle)
+            lines = [row for row in reader]
+    except UnicodeDecodeError as exc:
+        raise _fail(
+            path,
+            f"not a text CSV file: byte {exc.object[exc.start]:#04x} at offset {exc.start} is not "
+            "UTF-8 text (a binary file, or a ROS bag without the .bag suffix?).",
+        ) from None
+    except csv.Error as exc:
+        raise _fail(path, f"line {reader.line_num} is not valid CSV ({exc}).") from None
     numbered = [(k + 1, row) for k, row in enumerate(lines) if any(c.strip() for c in row)]
     if not numbered:
         raise _fail(path, "the file is empty (no header, no data).")
@@ -227,6 +239,8 @@ def _read_bag(path, *, topic, hand_topic, time_column):
     if path.suffix in (".db3", ".mcap") and (path.parent / "metadata.yaml").is_file():
         path = path.parent  # a ROS 2 bag is its directory
     ros1 = path.suffix == ".bag"
+    if path.is_dir() and not (path / "metadata.yaml").is_file():
+        raise _fail(path, "a directory, but not a ROS 2 bag (it has no metadata.yaml).")
     try:
         reader = AnyReader([path], default_typestore=_ros_typestore(ros1))
         reader.open()
@@ -413,15 +427,22 @@ def _validate(raw):
         extra = f" after dropping {dropped} invalid (valid == false) rows" if dropped else ""
         raise _fail(src, f"needs at least 2 samples{extra}; found {t.shape[0]}.")
     values = np.column_stack([t.astype(float), pose, hand])
-    finite = np.all(np.isfinite(values), axis=1)
+    finite = np.all(np.isfinite(values) & (np.abs(values) <= _MAX_ABS), axis=1)
     if not np.all(finite):
         k, n_bad = int(np.argmax(~finite)), int(np.count_nonzero(~finite))
         names = np.array(("time",) + PLAIN_COLUMNS[1:8] + ("hand",))
         bad = ", ".join(names[~np.isfinite(values[k])])
+        if np.all(np.isfinite(values[k])):
+            bad = ", ".join(names[np.abs(values[k]) > _MAX_ABS])
+            raise _fail(
+                src,
+                f"values beyond +-{_MAX_ABS:.0e} at {raw.row_word} {rows[k]} ({bad}): not a "
+                "pose in any unit.",
+            )
         raise _fail(
             src,
-            f"NaN or missing values in {n_bad} row{'s' if n_bad > 1 else ''}, the first at "
-            f"{raw.row_word} {rows[k]} ({bad}).",
+            f"NaN or missing (or infinite) values in {n_bad} row{'s' if n_bad > 1 else ''}, the "
+            f"first at {raw.row_word} {rows[k]} ({bad}).",
         )
     dt = np.diff(t)
     if np.any(dt <= 0):

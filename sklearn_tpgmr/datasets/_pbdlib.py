@@ -6,6 +6,7 @@ import numpy as np
 from scipy.io import loadmat
 from sklearn.utils import Bunch
 
+from .._validation import check_demos, check_frames, check_times
 from ..frames import from_affine
 
 
@@ -15,6 +16,16 @@ def _layout_error(path, what):
         "items have 'Data0' (rows t, x1, ..., xd) and 'p' (frames with fields 'A' and 'b'), as in "
         "PbDlib's demos/data/Data01.mat or Data02.mat."
     )
+
+
+def _numbers(path, value, what):
+    """``value`` as a float array, or an error naming the file and the field."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise _layout_error(
+            path, f"{what} is not numeric (found {type(value).__name__} {str(value)[:40]!r})"
+        ) from None
 
 
 def load_pbdlib(path):
@@ -56,14 +67,14 @@ def load_pbdlib(path):
     for m, demo in enumerate(demos):
         if not hasattr(demo, "Data0") or not hasattr(demo, "p"):
             raise _layout_error(path, f"demonstration {m} lacks 'Data0' or 'p'")
-        data0 = np.asarray(demo.Data0, dtype=float)
+        data0 = _numbers(path, demo.Data0, f"Data0 of demonstration {m}")
         if data0.ndim != 2 or data0.shape[0] < 2:
             raise _layout_error(path, f"Data0 of demonstration {m} has shape {data0.shape}")
         d = data0.shape[0] - 1
         demo_frames = []
         for j, p in enumerate(np.atleast_1d(demo.p)):
-            A = np.atleast_2d(np.asarray(getattr(p, "A", np.nan), dtype=float))
-            b = np.atleast_1d(np.asarray(getattr(p, "b", np.nan), dtype=float))
+            A = np.atleast_2d(_numbers(path, getattr(p, "A", np.nan), f"A of frame {j}"))
+            b = np.atleast_1d(_numbers(path, getattr(p, "b", np.nan), f"b of frame {j}"))
             if A.shape == (d + 1, d + 1) and b.shape == (d + 1,):
                 A, b = A[1:, 1:], b[1:]  # drop the time row (Data02 layout)
             if A.shape != (d, d) or b.shape != (d,):
@@ -84,6 +95,12 @@ def load_pbdlib(path):
     X = np.asarray(X)
     if not (np.all(np.isfinite(X)) and np.all(np.isfinite(frames))):
         raise ValueError(f"{path} holds NaN or inf values.")
+    try:  # what every estimator will require of them, said now with the file's name
+        X = check_demos(X, name="the demonstrations (Data0)")
+        frames = check_frames(frames, name="the frames (A, b)", n_demos=X.shape[0])
+        times = check_times(times, X.shape[1], name="the time row of Data0")
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
     return Bunch(
         X=X,
         frames=frames,
