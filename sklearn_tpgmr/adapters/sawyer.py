@@ -226,6 +226,23 @@ def _ros_typestore(ros1):
     return store
 
 
+def _messages(reader, connections, path):
+    """``(connection, time stamp, message)`` of a bag, failing with the bag's name if damaged."""
+    records = reader.messages(connections=connections)
+    while True:
+        try:
+            conn, timestamp, raw = next(records)
+            msg = reader.deserialize(raw, conn.msgtype)
+        except StopIteration:
+            return
+        except Exception as exc:  # rosbags' own error types, struct and decoding errors
+            raise _fail(
+                path,
+                f"the bag is damaged: a message could not be read ({type(exc).__name__}: {exc}).",
+            ) from None
+        yield conn, timestamp, msg
+
+
 def _read_bag(path, *, topic, hand_topic, time_column):
     """End-effector states (and the hand topic, if any) of a ROS 1 or ROS 2 bag."""
     try:
@@ -258,8 +275,7 @@ def _read_bag(path, *, topic, hand_topic, time_column):
             raise _fail(path, f"no hand topic {hand_topic!r} in the bag; its topics are {topics}.")
         stamps, poses, valid, hand_t, hand_v = [], [], [], [], []
         header_time = time_column.endswith("stamp")
-        for conn, timestamp, raw in reader.messages(connections=pose_conns + hand_conns):
-            msg = reader.deserialize(raw, conn.msgtype)
+        for conn, timestamp, msg in _messages(reader, pose_conns + hand_conns, path):
             if header_time and hasattr(msg, "header"):
                 timestamp = int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
             if conn.topic == topic:
