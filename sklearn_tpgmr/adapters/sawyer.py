@@ -56,8 +56,10 @@ PLAIN_COLUMNS = ("time", "x", "y", "z", "qx", "qy", "qz", "qw", "hand")
 #: The topic Intera publishes the right arm's end-effector state on.
 ENDPOINT_TOPIC = "/robot/limb/right/endpoint_state"
 
-#: ROS message type of the end-effector state, and its definition (``EndpointState.msg``).
+#: ROS message type of the end-effector state.
 ENDPOINT_STATE_TYPE = "intera_core_msgs/msg/EndpointState"
+#: Definition of that message type (Intera's ``EndpointState.msg``), registered with ``rosbags``
+#: when a bag does not carry it.
 ENDPOINT_STATE_DEFINITION = """\
 std_msgs/Header header
 geometry_msgs/Pose pose
@@ -487,7 +489,7 @@ def read_recording(
     hand_topic=None,
     hand_join="previous",
 ):
-    """Read one Sawyer recording into the plain column layout, invalid rows dropped.
+    r"""Read one Sawyer recording into the plain column layout, invalid rows dropped.
 
     Parameters
     ----------
@@ -520,6 +522,29 @@ def read_recording(
     ValueError
         For a malformed log, naming the file and the problem (missing columns, an empty file,
         NaN rows, time stamps that are not strictly increasing, ...).
+
+    Examples
+    --------
+    A ``rostopic echo -p`` log of the end-effector state whose middle sample is flagged invalid,
+    and the hand signal logged on a topic of its own:
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from sklearn_tpgmr.adapters import read_recording
+    >>> pose = [f"field.pose.position.{a}" for a in "xyz"]
+    >>> pose += [f"field.pose.orientation.{a}" for a in "xyzw"]
+    >>> state = ",".join(["%time", *pose, "field.valid"]) + "\n"
+    >>> state += "1000000000,0.5,0,0.2,0,0,0,1,True\n"
+    >>> state += "1500000000,0.6,0,0.2,0,0,0,1,False\n"
+    >>> state += "2000000000,0.7,0,0.2,0,0,0,1,True\n"
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     log, hand = Path(tmp, "endpoint.csv"), Path(tmp, "hand.csv")
+    ...     _ = log.write_text(state)
+    ...     _ = hand.write_text("%time,field.data\n1000000000,0\n1900000000,1\n")
+    ...     recording = read_recording(log, hand_source=hand)
+    >>> recording[:, [0, 1, 8]]  # time (s), x and hand of the two valid samples
+    array([[0. , 0.5, 0. ],
+           [1. , 0.7, 1. ]])
     """
     recording = (source, hand_source) if hand_source is not None else source
     params = dict(
@@ -545,6 +570,24 @@ def write_recording(path, recording, *, hand="hand"):
     Returns
     -------
     path : pathlib.Path
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.adapters import read_recording, write_recording
+    >>> t = np.linspace(0.0, 1.0, 5)
+    >>> recording = np.zeros((5, 9))
+    >>> recording[:, 0], recording[:, 1], recording[:, 7], recording[:, 8] = t, 0.1 * t, 1, t > 0.5
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = write_recording(Path(tmp, "demo.csv"), recording)
+    ...     header = path.read_text().splitlines()[0]
+    ...     back = read_recording(path)
+    >>> header
+    'time,x,y,z,qx,qy,qz,qw,hand'
+    >>> np.array_equal(back, recording)
+    True
     """
     recording = np.asarray(recording, dtype=float)
     if recording.ndim != 2 or recording.shape[1] != len(PLAIN_COLUMNS):
@@ -624,6 +667,23 @@ def quaternions_from_rotvec(rotvec):
     Returns
     -------
     quaternions : ndarray of shape (..., n_steps, 4)
+
+    Examples
+    --------
+    Two nearby orientations about z, 0.9 and 1.1 half turns, the second written with an angle
+    below π the way :meth:`scipy.spatial.transform.Rotation.as_rotvec` gives it: scipy's
+    quaternions (columns ``qz, qw``) jump to the other side, these do not.
+
+    >>> import numpy as np
+    >>> from scipy.spatial.transform import Rotation
+    >>> from sklearn_tpgmr.adapters.sawyer import quaternions_from_rotvec
+    >>> rotvec = np.outer([0.9, -0.9], [0.0, 0.0, np.pi])
+    >>> Rotation.from_rotvec(rotvec).as_quat().round(3)[:, 2:]
+    array([[ 0.988,  0.156],
+           [-0.988,  0.156]])
+    >>> quaternions_from_rotvec(rotvec).round(3)[:, 2:]
+    array([[ 0.988,  0.156],
+           [ 0.988, -0.156]])
     """
     r = np.asarray(rotvec, dtype=float)
     lead = r.shape[:-1]
