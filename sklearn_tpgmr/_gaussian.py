@@ -202,7 +202,7 @@ def cholesky_soa(M, name="covariance"):
         pivot = M[j, j]
         for k in range(j):
             pivot = pivot - L[j][k] * L[j][k]
-        if not np.all(pivot > 0):
+        if not (pivot > 0).all():
             raise ValueError(
                 f"a {name} matrix is not symmetric positive definite; increase reg_covar, or "
                 "check for duplicated or constant features."

@@ -6,6 +6,7 @@ The model holds ``K`` components shared across ``P`` frames: priors ``π_i`` and
 PbDlib so that the same data and settings give PbDlib's parameters.
 """
 
+import functools
 import numbers
 import warnings
 
@@ -98,9 +99,7 @@ def _log_prob(xt, weights, means, covariances):
         factors[p, :, :, p] = W[:, p]
     factors = factors.reshape(P * K * D, P * D)
     centres = np.einsum("kpij,kpj->pki", W, means).reshape(P * K * D, 1)
-    sums = np.zeros((K, P, K, D))
-    sums[np.arange(K), :, np.arange(K)] = 1.0
-    sums = sums.reshape(K, P * K * D)
+    sums = _component_sums(K, P, D)
     out = np.empty((K, N))
     step = max(1, _EM_BLOCK_DOUBLES // (P * K * D))
     for start in range(0, N, step):
@@ -109,6 +108,16 @@ def _log_prob(xt, weights, means, covariances):
         z *= z
         out[:, start : start + step] = const - 0.5 * (sums @ z)
     return out
+
+
+@functools.lru_cache(maxsize=16)
+def _component_sums(K, P, D):
+    """``(K, P * K * D)``: ones where a row of :func:`_log_prob`'s ``z`` belongs to component k."""
+    sums = np.zeros((K, P, K, D))
+    sums[np.arange(K), :, np.arange(K)] = 1.0
+    sums = sums.reshape(K, P * K * D)
+    sums.setflags(write=False)
+    return sums
 
 
 def _normalize(log_prob):

@@ -60,6 +60,23 @@ def _inverse_frames(frames):
     return B, (B @ b[..., None])[..., 0]
 
 
+def _condition_bound_ok(A, limit):
+    """Whether ``||A||_F ||A^{-1}||_F < limit`` (a bound on cond_2) for every matrix of ``A``."""
+    norm2 = (A * A).sum(axis=(-1, -2))
+    if not (norm2 > 1e-200).all():
+        return False
+    if A.shape[-1] == 2:
+        # For 2 x 2 matrices ||A^{-1}||_F = ||A||_F / |det A|.
+        det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
+        return bool((norm2 < limit * np.abs(det)).all())
+    with np.errstate(all="ignore"):
+        try:
+            inv2 = (np.linalg.inv(A) ** 2).sum(axis=(-1, -2))
+        except np.linalg.LinAlgError:
+            return False
+        return bool((norm2 * inv2 < limit * limit).all())
+
+
 # Reproduction works on the precision form of the Gaussians, with the entries of the small
 # matrices as separate arrays (see ``_gaussian.cholesky_soa``). Moving a Gaussian by a frame is
 # linear in its precision Λ and information vector η = Λ μ, so it is a matrix product of the
@@ -93,6 +110,10 @@ def _product_parameters(precisions, means):
     return theta
 
 
+# Entries of the product-fusion parameters θ -> spatial dimension d.
+_PRODUCT_DIMS = {2 + d * d + 2 * d: d for d in range(1, 64)}
+
+
 def _product_coefficients(B, c):
     """Linear maps ``θ -> θ'`` of components moved by frames, ``(..., E, E)`` from B, c."""
     d = B.shape[-1]
@@ -122,7 +143,14 @@ def _gmr_coefficients(B, c):
     return C
 
 
-def _fuse_product(moved, log_weights, times, weights, return_cov):
+def _time_basis(times):
+    """The middle ``t0`` of the stamps and ``[1, tc, tc^2]`` with ``tc = t - t0``, ``(3, T)``."""
+    t0 = 0.5 * (times[0] + times[-1])
+    tc = times - t0
+    return t0, np.stack([np.ones_like(tc), tc, tc * tc])
+
+
+def _fuse_product(moved, log_weights, time_basis, weights, return_cov):
     """Weighted product over frames of moved components, then GMR on time (fusion="product").
 
     Parameters
@@ -130,7 +158,8 @@ def _fuse_product(moved, log_weights, times, weights, return_cov):
     moved : ndarray of shape (P, E, Q, S, K)
         Parameters θ of the components moved by the frames (S = 1 for static frames).
     log_weights : ndarray of shape (K,)
-    times : ndarray of shape (T,)
+    time_basis : tuple
+        :func:`_time_basis` of the time stamps.
     weights : ndarray of shape (S_w, P) or None
         Precision scales of the frames, static (S_w = 1) or per step.
     return_cov : bool
@@ -142,8 +171,10 @@ def _fuse_product(moved, log_weights, times, weights, return_cov):
     cov : ndarray of shape (Q, T, d, d) or None
     """
     P, E, Q, S, K = moved.shape
-    d = int(round(np.sqrt(E - 1))) - 1
+    d = _PRODUCT_DIMS[E]
     n = 2 + d * d
+    t0, basis = time_basis
+    T = basis.shape[1]
     if S == 1:
         flat = moved.reshape(P, E * Q * K)
         fused = flat.sum(axis=0)[:, None] if weights is None else flat.T @ weights.T
@@ -165,19 +196,20 @@ def _fuse_product(moved, log_weights, times, weights, return_cov):
             "a product precision matrix is not symmetric positive definite; increase reg_covar, "
             "or check for duplicated or constant features."
         )
-    # Time measured from the middle of the stamps keeps the quadratic below well scaled.
-    t0 = 0.5 * (times[0] + times[-1])
-    tc = times - t0
+    # Time measured from the middle of the stamps (tc) keeps the quadratic below well scaled.
+    tc = basis[1]
     mu = (fused[1] - (lam_xt * u).sum(axis=0)) / schur - t0  # time mean, (Q, K[, T])
     u = u - v * t0  # the conditional mean of component k is u_k - v_k * tc
     lw = log_weights if static else log_weights[:, None]
     c = lw + 0.5 * np.log(schur)
-    T = times.shape[0]
     if static:
         # log r_k(t) = c - s/2 (tc - mu)^2, a quadratic in tc: one matrix product for all steps.
         hs = 0.5 * schur
-        coef = np.stack([c - hs * mu * mu, 2.0 * hs * mu, -hs], axis=-1).reshape(Q * K, 3)
-        log_r = (coef @ np.stack([np.ones(T), tc, tc * tc])).reshape(Q, K, T)
+        coef = np.empty((Q, K, 3))
+        coef[..., 0] = c - hs * mu * mu
+        coef[..., 1] = 2.0 * hs * mu
+        coef[..., 2] = -hs
+        log_r = (coef.reshape(Q * K, 3) @ basis).reshape(Q, K, T)
     else:
         z = tc - mu
         log_r = c - (0.5 * schur) * (z * z)
@@ -389,6 +421,7 @@ class TPGMR(RegressorMixin, BaseEstimator):
         self._log_weights_ = np.log(self.weights_)
         if self.fusion == "product":
             self._theta_ = _product_parameters(self._precisions_, self.means_)
+            self._time_basis_ = _time_basis(self.times_)
         else:
             self._frame_gmr_ = self._frame_gmr(self.times_)
 
@@ -443,7 +476,8 @@ class TPGMR(RegressorMixin, BaseEstimator):
     def _fuse_moved(self, moved, times, weights, return_cov):
         """Weighted product over frames of moved models, then (``"product"``) GMR on time."""
         if self.fusion == "product":
-            return _fuse_product(moved, self._log_weights_, times, weights, return_cov)
+            basis = self._time_basis_ if times is self.times_ else _time_basis(times)
+            return _fuse_product(moved, self._log_weights_, basis, weights, return_cov)
         return _fuse_gmr(moved, weights, return_cov)
 
     def _chunk_size(self, frames, times, weights):
@@ -507,21 +541,15 @@ class TPGMR(RegressorMixin, BaseEstimator):
             and (frames.ndim == 4 or (frames.ndim == 5 and frames.shape[1] in (1, n_steps)))
             and frames.size > 0
         ):
-            last = frames[..., d, :]
-            with np.errstate(all="ignore"):
-                inverse = _inverse_frames(frames)
-                # cond_2(A) <= ||A||_F ||A^-1||_F: a bound well inside check_frames' limit.
-                bound = np.sqrt(
-                    (frames[..., :d, :d] ** 2).sum(axis=(-1, -2))
-                    * (inverse[0] ** 2).sum(axis=(-1, -2))
-                )
-                if (
-                    np.isfinite(frames).all()
-                    and (np.abs(last[..., :d]) <= 1e-12).all()
-                    and (np.abs(last[..., d] - 1.0) <= 1e-12).all()
-                    and (bound < 1e-1 * MAX_FRAME_CONDITION).all()
-                ):
-                    return frames, inverse
+            unit = np.zeros(d + 1)
+            unit[d] = 1.0
+            A = frames[..., :d, :d]
+            if (
+                np.isfinite(frames).all()
+                and np.abs(frames[..., d, :] - unit).max() <= 1e-12
+                and _condition_bound_ok(A, 1e-1 * MAX_FRAME_CONDITION)
+            ):
+                return frames, _inverse_frames(frames)
         frames = check_frames(frames, n_steps=n_steps, n_features=d, n_frames=P)
         return frames, None
 
@@ -549,7 +577,7 @@ class TPGMR(RegressorMixin, BaseEstimator):
         cov : ndarray of shape (n_queries, n_steps, n_features, n_features)
             Covariances of the generated points; only when ``return_cov=True``.
         """
-        check_is_fitted(self)
+        check_is_fitted(self, "_log_weights_")
         times = self.times_ if times is None else check_times(times, np.size(times))
         frames, inverse = self._check_query_frames(frames, times.shape[0])
         if frame_weights is None:
