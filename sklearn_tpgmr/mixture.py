@@ -232,10 +232,10 @@ def regularization_scale(data, reg_covar_scale="absolute"):
 
 
 def _degenerate(weights, covariances, N):
-    """Components that are empty (``n_k < 1``) or whose covariance is singular in some frame."""
+    """Components that are empty (``n_k < 1``) or singular in some frame, and the singular ones."""
     eig = np.linalg.eigvalsh(covariances)  # (K, P, D), ascending
     singular = np.any(~(eig[..., 0] > _SINGULAR_RTOL * eig[..., -1]), axis=1)
-    return (weights * N < _MIN_COUNT) | singular
+    return (weights * N < _MIN_COUNT) | singular, singular
 
 
 def _reseed(data, weights, means, covariances, bad):
@@ -262,13 +262,27 @@ def _reseed(data, weights, means, covariances, bad):
     return weights / weights.sum(), means, covariances
 
 
-def _repair(data, weights, means, covariances, n_iter, reseeds):
-    """Re-seed the degenerate components, if any, recording ``(n_iter, count)`` in ``reseeds``."""
-    bad = _degenerate(weights, covariances, data.shape[0])
-    if not np.any(bad):
+def _repair(data, weights, means, covariances, n_iter, reseeds, spent):
+    """Re-seed the degenerate components, each at most once per fit.
+
+    ``reseeds`` records ``(n_iter, count)`` and ``spent`` (K,) the components already re-seeded:
+    re-seeding one again would only chase data that do not support it, so it is kept if
+    ``reg_covar`` holds it positive definite, and is an error if its covariance is singular.
+    """
+    bad, singular = _degenerate(weights, covariances, data.shape[0])
+    again = np.flatnonzero(bad & spent & singular)
+    if again.size:
+        raise ValueError(
+            f"component(s) {again.tolist()} of the mixture collapsed again after being re-seeded "
+            "(a singular covariance): the data support fewer components. Use fewer components "
+            "or reg_covar > 0."
+        )
+    fresh = bad & ~spent
+    if not np.any(fresh):
         return weights, means, covariances
-    reseeds.append((n_iter, int(np.count_nonzero(bad))))
-    return _reseed(data, weights, means, covariances, bad)
+    spent |= fresh
+    reseeds.append((n_iter, int(np.count_nonzero(fresh))))
+    return _reseed(data, weights, means, covariances, fresh)
 
 
 def fit_tpgmm(
@@ -277,8 +291,8 @@ def fit_tpgmm(
     """EM for a TP-GMM on local data ``(N, P, D)``; returns a dict of fitted arrays.
 
     ``reg_covar`` is a float, or per frame and dimension ``(P, D)`` (see
-    :func:`regularization_scale`). A component that empties or collapses is re-seeded at the
-    points the model explains worst, with a :class:`~sklearn.exceptions.ConvergenceWarning`;
+    :func:`regularization_scale`). A component that empties or collapses is re-seeded (once)
+    at the points the model explains worst, with a :class:`~sklearn.exceptions.ConvergenceWarning`;
     one left with fewer than ``D + 1`` points' worth of data is kept, regularised, with a warning.
     """
     N, P, D = data.shape
@@ -292,7 +306,8 @@ def fit_tpgmm(
         weights, means, covariances = _m_step(data, resp, reg_covar)
 
     reseeds = []  # (iteration, number of components re-seeded after its M-step); 0 = init
-    weights, means, covariances = _repair(data, weights, means, covariances, 0, reseeds)
+    spent = np.zeros(n_components, dtype=bool)
+    weights, means, covariances = _repair(data, weights, means, covariances, 0, reseeds, spent)
     lower_bounds = []
     converged = False
     xt = _features(data)
@@ -303,7 +318,9 @@ def fit_tpgmm(
         lower_bounds.append(float(np.mean(log_norm)))
         if verbose:
             print(f"EM iteration {n_iter}: average log-likelihood {lower_bounds[-1]:.6f}")
-        weights, means, covariances = _repair(data, weights, means, covariances, n_iter, reseeds)
+        weights, means, covariances = _repair(
+            data, weights, means, covariances, n_iter, reseeds, spent
+        )
         # The first comparison after a re-seeding spans it (and may go down): it is no test.
         after = reseeds[-1][0] + 1 if reseeds else 0
         if n_iter > max(_MIN_ITER, after) and lower_bounds[-1] - lower_bounds[-2] < tol:
@@ -323,8 +340,8 @@ def fit_tpgmm(
         warnings.warn(
             f"component(s) {thin.tolist()} of the mixture hold only "
             f"{np.round(weights[thin] * N, 2).tolist()} points' worth of data, fewer than the "
-            f"{D + 1} a full covariance over [t, x] needs: reg_covar alone keeps them positive "
-            "definite. Use fewer components.",
+            f"{D + 1} a full covariance over [t, x] needs: their covariances rest on reg_covar. "
+            "Use fewer components.",
             ConvergenceWarning,
             stacklevel=5,
         )
@@ -454,12 +471,13 @@ class TPGMM(DensityMixin, BaseEstimator):
     Notes
     -----
     A component that empties (less than one point's worth of responsibility) or collapses (a
-    singular covariance, possible with ``reg_covar=0``) during EM is re-seeded on the points the
-    other components explain worst, with a :class:`~sklearn.exceptions.ConvergenceWarning`;
-    one left with fewer than ``n_features + 2`` points' worth of data (too few for a full
-    covariance over ``[t, x]``) is kept, its covariance held positive definite by
-    ``reg_covar``, also with a warning. Neither happens on data that support the number of
-    components, where EM is PbDlib's.
+    singular covariance, possible with ``reg_covar=0``) during EM is re-seeded, once, on the
+    points the other components explain worst, with a
+    :class:`~sklearn.exceptions.ConvergenceWarning`. One that degenerates again, or is left
+    with fewer than ``n_features + 2`` points' worth of data (too few for a full covariance over
+    ``[t, x]``), is kept, its covariance held positive definite by ``reg_covar``, also with a
+    warning; with ``reg_covar=0`` a second collapse is a ``ValueError``. Neither happens on data
+    that support the number of components, where EM is PbDlib's.
 
     References
     ----------
