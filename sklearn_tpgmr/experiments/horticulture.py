@@ -8,7 +8,7 @@ and the Wilcoxon signed-rank test, as in the paper.
 """
 
 import numpy as np
-from joblib import Parallel, delayed
+from joblib import Parallel, delayed, parallel_config
 from scipy import stats
 from sklearn.base import clone
 from sklearn.utils import Bunch
@@ -71,10 +71,14 @@ def _participant(recordings, targets, study, models, adapter):
     )
     reference = tray_origins + offsets
     errors = {}
-    for name, model in models.items():
-        fitted = clone(model).fit(X, frames)
-        points = adapter.critical_points(fitted.predict(tray_frames)).position
-        errors[name] = np.linalg.norm(points - reference, axis=-1)  # NaN where not found
+    # Participants are the parallel tasks: the plants are reproduced here, not re-split into tasks
+    # (under Dask, whose backend ignores n_jobs, a nested predict would send every chunk of
+    # plants back to the cluster as a task).
+    with parallel_config(backend="sequential"):
+        for name, model in models.items():
+            fitted = clone(model).fit(X, frames)
+            points = adapter.critical_points(fitted.predict(tray_frames)).position
+            errors[name] = np.linalg.norm(points - reference, axis=-1)  # NaN where not found
     return errors
 
 
