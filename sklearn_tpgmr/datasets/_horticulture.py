@@ -375,6 +375,21 @@ def load_horticulture(directory):
     study : sklearn.utils.Bunch
         As :func:`make_horticulture`'s, except that ``recordings`` holds the files' paths
         (strings, or tuples for pairs) for the adapter to read.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.adapters import read_recording
+    >>> from sklearn_tpgmr.datasets import load_horticulture, make_horticulture
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     made = make_horticulture(n_participants=2, random_state=0, directory=tmp)
+    ...     study = load_horticulture(tmp)
+    ...     first = read_recording(study.recordings[0][0])
+    >>> len(study.recordings), len(study.recordings[0]), study.style == made.style
+    (2, 3, True)
+    >>> np.allclose(first, made.recordings[0][0]), np.array_equal(study.targets, made.targets)
+    (True, True)
     """
     directory = Path(directory)
     path = directory / "study.json"

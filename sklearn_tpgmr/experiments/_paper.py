@@ -1,15 +1,15 @@
 """The paper's published figures for the reaching task (Sena, Michael and Howard, IROS 2019)."""
 
-# Table I: exhaustive leave-one-out error on PbDlib's Data02, mean and standard deviation over
-# the four folds. The caption says RMSE; the authors' code computes the mean over steps of the
-# Euclidean error (see NOTES / the user guide), so it is compared with that metric.
+#: Table I: exhaustive leave-one-out error on PbDlib's Data02, ``method: (mean, std)`` over the
+#: four folds. The caption says RMSE; the authors' code computes the mean over steps of the
+#: Euclidean error (see :doc:`/departures`), so it is compared with that metric.
 TABLE_I = {
     "TP-GMR": (0.279, 0.146),
     "αTP-GMR": (0.197, 0.112),
     "mPGMM": (0.270, 0.140),
 }
 
-# Table II: the extrapolation grid, mean and standard deviation over the grid points.
+#: Table II: the extrapolation grid, ``method: {criterion: (mean, std)}`` over the grid points.
 TABLE_II = {
     "TP-GMR": {
         "constraint_error": (19.34, 2.59),
@@ -28,7 +28,8 @@ TABLE_II = {
     },
 }
 
-# Where and why a reproduction's figures differ from the paper's (printed by the command line).
+#: Where and why a reproduction's figures differ from the paper's (printed by the command line),
+#: one string per point.
 DIFFERENCES = (
     "Table I: the paper's 'RMSE' is the mean Euclidean error over steps (the authors' code); the "
     "true RMSE is printed too. With the authors' settings TP-GMR matches the paper exactly on "

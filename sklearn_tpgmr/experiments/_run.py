@@ -74,10 +74,16 @@ def reproduce_reaching(
 
     Examples
     --------
+    On three short generated demonstrations (the full-size run takes minutes):
+
+    >>> from sklearn_tpgmr.datasets import make_reaching
     >>> from sklearn_tpgmr.experiments import reproduce_reaching
-    >>> results = reproduce_reaching(quick=True)  # doctest: +SKIP
-    >>> sorted(results["table_i"])  # doctest: +SKIP
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> results = reproduce_reaching(data, quick=True)
+    >>> sorted(results["table_i"])
     ['authors', 'pbdlib']
+    >>> results["table_ii"]["methods"]["αTP-GMR"]["end_point_error"].shape
+    (21, 21)
     """
     if data is None:
         data = make_reaching(random_state=0)
@@ -172,6 +178,25 @@ def results_to_json(results, path, *, drop=("trajectories",)):
     Returns
     -------
     path : pathlib.Path
+
+    Examples
+    --------
+    >>> import json
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.experiments import reproduce_reaching, results_to_json
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> results = reproduce_reaching(data, quick=True)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = results_to_json(results, Path(tmp, "results.json"))
+    ...     saved = json.loads(path.read_text())
+    >>> sorted(saved) == sorted(results)
+    True
+    >>> "trajectories" in saved["table_ii"]["methods"]["TP-GMR"]  # dropped
+    False
+    >>> len(saved["generalisation"]["methods"]["TP-GMR"]["generated"])  # one per test
+    3
     """
     gen = results["generalisation"]["methods"]
     payload = dict(results)

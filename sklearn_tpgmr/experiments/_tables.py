@@ -63,6 +63,21 @@ def table_i_text(tables, *, paper=_paper.TABLE_I):
     Returns
     -------
     text : str
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr import TPGMR
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.experiments import leave_one_out, table_i_text
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> table = leave_one_out(data.X, data.frames, {"TP-GMR": TPGMR()})
+    >>> lines = table_i_text({"pbdlib": table}).splitlines()
+    >>> lines[0][:46]
+    'Table I: exhaustive leave-one-out error over 3'
+    >>> lines[-1].split()[:4]  # the method, then the paper's figure
+    ['TP-GMR', '0.279', '±', '0.146']
+    >>> len(lines)  # title, two header lines, the rule, one row per method
+    5
     """
     settings = list(tables)
     methods = list(next(iter(tables.values())))
@@ -101,10 +116,26 @@ def table_ii_text(grid, *, paper=_paper.TABLE_II):
     grid : dict
         Output of :func:`~sklearn_tpgmr.experiments.extrapolation_grid`.
     paper : dict, default=the paper's Table II
+        Method name to criterion name to (mean, std).
 
     Returns
     -------
     text : str
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr import TPGMR
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.experiments import extrapolation_grid, table_ii_text
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> grid = extrapolation_grid(data.X, data.frames, {"TP-GMR": TPGMR()}, n_points=3)
+    >>> lines = table_ii_text(grid).splitlines()
+    >>> print(lines[0][:48])
+    Table II: extrapolation grid, 3 × 3 start frames
+    >>> lines[2].split()
+    ['method', 'ours', 'paper', 'ours', 'paper', 'ours', 'paper']
+    >>> "19.34 ± 2.59" in lines[-1]  # the paper's constraint error of TP-GMR
+    True
     """
     header = [[""], ["method"]]
     for _, label, _ in _TABLE_II_KEYS:
@@ -138,6 +169,19 @@ def generalisation_text(result):
     Returns
     -------
     text : str
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr import TPGMR
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.experiments import generalisation_tests, generalisation_text
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> result = generalisation_tests(data.X, data.frames, {"TP-GMR": TPGMR()})
+    >>> lines = generalisation_text(result).splitlines()
+    >>> print(lines[1])  # doctest: +NORMALIZE_WHITESPACE
+    method goal rotated 120°  goal rotated 240°  goal 90°, start 270°
+    >>> lines[-1].split()[0], lines[-1].count(" / ")  # a "start+goal / end-point" cell a test
+    ('TP-GMR', 3)
     """
     names = result["names"]
     header = [["method"] + names]

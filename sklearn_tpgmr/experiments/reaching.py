@@ -40,8 +40,8 @@ __all__ = [
     "alpha_vs_gamma",
 ]
 
-# The two sets of hyper-parameters Table I is reported for. ``time_scale`` multiplies the data's
-# time stamps. K = 3 everywhere, as in the paper.
+#: The two sets of hyper-parameters Table I is reported for, by name. ``time_scale`` multiplies
+#: the data's time stamps. K = 3 everywhere, as in the paper.
 SETTINGS = {
     "pbdlib": {
         "description": "PbDlib's TP-GMR demo: time x 0.1, reg 1e-4, product fusion (eq. 3); "
@@ -404,8 +404,8 @@ def extrapolation_grid(
     return {"x": x, "y": y, "frames": grid_frames, "boxes": boxes, "methods": methods}
 
 
-# The paper's Fig. 6: (a) goal rotated 120°, (b) goal rotated 240°, (c) goal rotated 90° and
-# start rotated 270°. Angles in degrees: (start, goal).
+#: The paper's Fig. 6: (a) goal rotated 120°, (b) goal rotated 240°, (c) goal rotated 90° and
+#: start rotated 270°. ``name: (start angle, goal angle)`` in degrees.
 GENERALISATION_TESTS = {
     "goal rotated 120°": (0.0, 120.0),
     "goal rotated 240°": (0.0, 240.0),
