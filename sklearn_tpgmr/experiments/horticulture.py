@@ -30,6 +30,28 @@ def horticulture_models(n_components=5):
     Per-frame fusion (``fusion="gmr"``, the authors' order) keeps the reproductions smooth with
     three frames in an 8-D state and three demonstrations; αTP-GMR smooths its weights over 31 of
     the 100 steps so that the hand-over between frames is gradual.
+
+    Parameters
+    ----------
+    n_components : int, default=5
+        Mixture components of both models.
+
+    Returns
+    -------
+    models : dict of str to estimator
+        Unfitted ``"TP-GMR"`` (:class:`~sklearn_tpgmr.TPGMR`) and ``"αTP-GMR"``
+        (:class:`~sklearn_tpgmr.AlphaTPGMR`), as :func:`run_horticulture` takes them.
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr.experiments.horticulture import horticulture_models
+    >>> models = horticulture_models(n_components=4)
+    >>> sorted(models)
+    ['TP-GMR', 'αTP-GMR']
+    >>> [(m.n_components, m.fusion) for m in models.values()]
+    [(4, 'gmr'), (4, 'gmr')]
+    >>> models["αTP-GMR"].smoothing_window
+    31
     """
     return {
         "TP-GMR": TPGMR(n_components=n_components, fusion="gmr"),
@@ -184,7 +206,32 @@ def run_horticulture(
 
 
 def horticulture_text(results):
-    """Plain-text table of the study beside the paper's medians."""
+    """Plain-text table of the study beside the paper's medians.
+
+    Parameters
+    ----------
+    results : dict
+        Output of :func:`run_horticulture`.
+
+    Returns
+    -------
+    text : str
+        A title, the median errors at the start, grab and place points per method, the paper's
+        medians, the count of critical points not found and the two tests.
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr.datasets import make_horticulture
+    >>> from sklearn_tpgmr.experiments.horticulture import horticulture_text, run_horticulture
+    >>> study = make_horticulture(n_participants=1, random_state=0)
+    >>> lines = horticulture_text(run_horticulture(study, n_steps=50)).splitlines()
+    >>> lines[1].split()
+    ['TP-GMR', 'αTP-GMR']
+    >>> [line.split()[:2] for line in lines[2:5]]
+    [['median', 'start'], ['median', 'grab'], ['median', 'place']]
+    >>> print(lines[5])
+    paper's medians of the grab error: TP-GMR 5.0541, αTP-GMR 3.4763
+    """
     first, second = results["methods"]
     units = results["units"]
     lines = [
