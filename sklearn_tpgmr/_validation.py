@@ -198,6 +198,16 @@ def check_frame_weights(weights, n_frames, n_steps, *, name="frame_weights"):
     return w
 
 
+def check_n_components(n_components, n_points):
+    """A mixture cannot have more components than points."""
+    if n_components > n_points:
+        raise ValueError(
+            f"n_components={n_components} is larger than the number of points ({n_points}); use "
+            "fewer components or more demonstrations."
+        )
+    return n_components
+
+
 def check_positive_int(value, name, *, minimum=1):
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
         raise ValueError(f"{name} must be an int >= {minimum}; found {value!r}.")

@@ -20,7 +20,7 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
-from ._validation import check_demos, check_frames, check_times
+from ._validation import check_demos, check_frames, check_n_components, check_times
 from .frames import to_local
 
 __all__ = ["TPGMM", "fit_on_demos", "local_data"]
@@ -220,9 +220,11 @@ def regularization_scale(data, reg_covar_scale="absolute"):
         return np.ones((P, D))
     variance = data.var(axis=0)  # (P, D)
     spatial = variance[:, 1:].mean(axis=1)
-    if not (variance[0, 0] > 0 and np.all(spatial > 0)):
-        what = f"the local coordinates in frame {int(np.argmin(spatial))}"
-        if not variance[0, 0] > 0:
+    # Varying by more than round-off: a range of a few units in the last place is none.
+    varies = np.ptp(data, axis=0) > 8 * np.finfo(float).eps * np.abs(data).max(axis=0)
+    if not (varies[0, 0] and np.all(varies[:, 1:].any(axis=1))):
+        what = f"the local coordinates in frame {int(np.argmin(varies[:, 1:].any(axis=1)))}"
+        if not varies[0, 0]:
             what = "the time stamps"
         raise ValueError(
             f"reg_covar_scale='relative' scales reg_covar by the data's variance, but {what} do "
@@ -296,8 +298,7 @@ def fit_tpgmm(
     one left with fewer than ``D + 1`` points' worth of data is kept, regularised, with a warning.
     """
     N, P, D = data.shape
-    if n_components > N:
-        raise ValueError(f"n_components={n_components} is larger than the number of points ({N}).")
+    check_n_components(n_components, N)
     rng = check_random_state(random_state)
     if init_params == "time":
         weights, means, covariances = _init_time(data, n_components, reg_covar)

@@ -16,7 +16,7 @@ from sklearn.utils._param_validation import StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
-from ._validation import check_demos, check_frames, check_times
+from ._validation import check_demos, check_frames, check_n_components, check_times
 from .frames import split
 from .metrics import trajectory_rmse
 from .mixture import _MIN_ITER, TPGMM, fit_tpgmm, resolve_times
@@ -324,6 +324,7 @@ class MPGMM(RegressorMixin, BaseEstimator):
         X = check_demos(X)
         n_demos, n_steps, d = X.shape
         frames = check_frames(frames, n_demos=n_demos, n_steps=n_steps, n_features=d)
+        check_n_components(self.n_components, n_demos * n_steps)
         times = resolve_times(self.times, n_steps)
         t = np.broadcast_to(times[None, :, None], (n_demos, n_steps, 1))
         xi = np.concatenate([t, X], axis=-1).reshape(n_demos * n_steps, d + 1)
