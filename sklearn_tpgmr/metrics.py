@@ -203,9 +203,10 @@ def path_length(y, *, per_trajectory=False):
 class ConstraintBoxes:
     """Boxes around a task's start and end, each in the local coordinates of one frame.
 
-    Made by :func:`constraint_boxes`; used by :func:`constraint_error`.
+    Made by :func:`constraint_boxes`; used by :func:`constraint_error`. A frozen dataclass: the
+    parameters are also its attributes.
 
-    Attributes
+    Parameters
     ----------
     lower, upper : ndarray of shape (2, n_features)
         Corners of the start box (row 0) and the end box (row 1), in local coordinates of the
@@ -215,6 +216,22 @@ class ConstraintBoxes:
     n_points : int
         How many points each box should hold: the number of first / last demonstration points it
         was made from.
+
+    Examples
+    --------
+    Unit squares at the origins of a start frame and of a goal frame 3 m along x, each meant to
+    hold one point; a path of seven points puts two in each:
+
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.frames import from_pose
+    >>> from sklearn_tpgmr.metrics import ConstraintBoxes, constraint_error
+    >>> boxes = ConstraintBoxes(
+    ...     lower=np.zeros((2, 2)), upper=np.ones((2, 2)), frame_indices=(0, 1), n_points=1
+    ... )
+    >>> frames = np.stack([from_pose([0.0, 0.0]), from_pose([3.0, 0.0])])[None]
+    >>> path = np.linspace([0.5, 0.5], [3.5, 0.5], 7)[None]
+    >>> constraint_error(boxes, path, frames, per_box=True, per_trajectory=True)
+    array([[1, 1]])
     """
 
     lower: np.ndarray

@@ -53,6 +53,23 @@ def local_data(X, frames, times):
     -------
     data : ndarray of shape (n_demos * n_steps, P, d + 1)
         Time in column 0, local coordinates after it (paper eq. 2 with the time block of A = 1).
+
+    Examples
+    --------
+    One demonstration of two steps along x, seen from a frame at the origin and from one at
+    ``(2, 0)``:
+
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.frames import from_pose
+    >>> from sklearn_tpgmr.mixture import local_data
+    >>> X = np.array([[[1.0, 0.0], [2.0, 0.0]]])
+    >>> frames = np.stack([from_pose([0.0, 0.0]), from_pose([2.0, 0.0])])[None]
+    >>> local_data(X, frames, np.array([0.0, 1.0]))
+    array([[[ 0.,  1.,  0.],
+            [ 0., -1.,  0.]],
+    <BLANKLINE>
+           [[ 1.,  2.,  0.],
+            [ 1.,  0.,  0.]]])
     """
     if frames.ndim == 4:
         # One inverse per demonstration and frame, applied to all its steps (to_local solves a
@@ -378,6 +395,39 @@ def fit_on_demos(estimator, X, frames):
 
     Shared by every estimator built on a TP-GMM; returns the validated ``X``, ``frames`` and the
     local data.
+
+    Parameters
+    ----------
+    estimator : estimator
+        Has :class:`TPGMM`'s parameters (``n_components``, ``times``, ``init_params``,
+        ``reg_covar``, ``reg_covar_scale``, ``tol``, ``max_iter``, ``random_state``,
+        ``verbose``). Modified in place: ``times_``, ``reg_covar_``, the mixture (``weights_``,
+        ``means_``, ``covariances_``), the EM diagnostics (``converged_``, ``n_iter_``,
+        ``lower_bound_``, ``lower_bounds_``), ``n_features_in_`` and ``n_frames_in_`` are set.
+    X : array-like of shape (n_demos, n_steps, n_features)
+        Demonstrations.
+    frames : array-like of shape (n_demos, n_frames, n_features + 1, n_features + 1)
+        Their frames, or time-varying ones ``(n_demos, n_steps, n_frames, ...)``.
+
+    Returns
+    -------
+    X : ndarray of shape (n_demos, n_steps, n_features)
+        The validated demonstrations.
+    frames : ndarray
+        The validated frames.
+    data : ndarray of shape (n_demos * n_steps, n_frames, n_features + 1)
+        The local data EM ran on (:func:`local_data`).
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr import TPGMM
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.mixture import fit_on_demos
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> model = TPGMM(n_components=2)
+    >>> X, frames, local = fit_on_demos(model, data.X, data.frames)
+    >>> local.shape, model.means_.shape, model.n_frames_in_
+    ((150, 2, 3), (2, 2, 3), 2)
     """
     X = check_demos(X)
     n_demos, n_steps, d = X.shape

@@ -48,10 +48,25 @@ def load_pbdlib(path):
 
     Examples
     --------
+    PbDlib's own files are not shipped with the package (``load_pbdlib("Data02.mat")`` gives
+    ``X`` of shape (4, 200, 2) and frames of shape (4, 2, 3, 3)). A file in the ``Data02``
+    layout, written here with scipy, two demonstrations with two frames each:
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from scipy.io import savemat
     >>> from sklearn_tpgmr.datasets import load_pbdlib
-    >>> data = load_pbdlib("../shared/data/pbdlib/Data02.mat")  # doctest: +SKIP
-    >>> data.X.shape, data.frames.shape  # doctest: +SKIP
-    ((4, 200, 2), (4, 2, 3, 3))
+    >>> t = np.linspace(0.01, 2.0, 200)
+    >>> frame = {"A": np.eye(3), "b": np.zeros(3)}  # time row and column first
+    >>> s = np.empty(2, dtype=object)
+    >>> for m in range(2):
+    ...     s[m] = {"Data0": np.vstack([t, np.cos(t) + m, np.sin(t)]), "p": [frame, frame]}
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     savemat(Path(tmp, "demos.mat"), {"s": s})
+    ...     data = load_pbdlib(Path(tmp, "demos.mat"))
+    >>> data.X.shape, data.frames.shape, float(data.times[-1])
+    ((2, 200, 2), (2, 2, 3, 3), 2.0)
     """
     path = Path(path)
     if not path.is_file():
