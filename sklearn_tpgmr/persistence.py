@@ -172,6 +172,36 @@ def load(file, *, trusted=()):
     --------
     trusted_types : the list trusted.
     dump : write a model.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from fractions import Fraction
+    >>> from pathlib import Path
+    >>> from skops.io.exceptions import UntrustedTypesFoundException
+    >>> from sklearn_tpgmr import TPGMR
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.persistence import dump, load
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> model = TPGMR().fit(data.X, data.frames)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     dump(model, Path(tmp, "model.skops"))
+    ...     loaded = load(Path(tmp, "model.skops"))
+    >>> bool((loaded.predict(data.frames) == model.predict(data.frames)).all())
+    True
+
+    A file holding a type outside the allow-list is refused unless that type is trusted:
+
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     dump({"model": model, "gamma": Fraction(1, 3)}, Path(tmp, "bundle.skops"))
+    ...     try:
+    ...         load(Path(tmp, "bundle.skops"))
+    ...     except UntrustedTypesFoundException:
+    ...         print("refused")
+    ...     bundle = load(Path(tmp, "bundle.skops"), trusted=["fractions.Fraction"])
+    refused
+    >>> bundle["gamma"]
+    Fraction(1, 3)
     """
     sio = _skops_io()
     if isinstance(trusted, str):

@@ -85,6 +85,17 @@ def plot_demonstrations(X, frames, pockets):
     Returns
     -------
     fig : matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.experiments import pocket_directions
+    >>> from sklearn_tpgmr.plotting import plot_demonstrations
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> pockets = pocket_directions(data.X, data.frames)
+    >>> fig = plot_demonstrations(data.X, data.frames, pockets)
+    >>> len(fig.axes), len(fig.axes[1].lines)  # three panels; in each frame's: 3 demos + origin
+    (3, 4)
     """
     from .frames import to_local
 
@@ -130,6 +141,22 @@ def plot_reproductions(X, frames, reproductions, pockets, *, errors=None):
     Returns
     -------
     fig : matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr import TPGMR, AlphaTPGMR
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.experiments import leave_one_out, pocket_directions
+    >>> from sklearn_tpgmr.plotting import plot_reproductions
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> table = leave_one_out(data.X, data.frames, {"TP-GMR": TPGMR(), "αTP-GMR": AlphaTPGMR()})
+    >>> reproductions = {name: row["reproductions"] for name, row in table.items()}
+    >>> pockets = pocket_directions(data.X, data.frames)
+    >>> fig = plot_reproductions(data.X, data.frames, reproductions, pockets)
+    >>> len(fig.axes)  # one panel per method
+    2
+    >>> [text.get_text() for text in fig.axes[0].get_legend().get_texts()]
+    ['demonstration', 'reproduction (left out)']
     """
     names = list(reproductions)
     fig = _figure(figsize=(4.3 * len(names), 4.4), layout="constrained")
@@ -184,6 +211,21 @@ def plot_grid_maps(grid, X=None):
     Returns
     -------
     fig : matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr import TPGMR, AlphaTPGMR
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.experiments import extrapolation_grid
+    >>> from sklearn_tpgmr.plotting import plot_grid_maps
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> methods = {"TP-GMR": TPGMR(), "αTP-GMR": AlphaTPGMR()}
+    >>> grid = extrapolation_grid(data.X, data.frames, methods, n_points=3)
+    >>> fig = plot_grid_maps(grid, data.X)
+    >>> len(fig.axes)  # 3 criteria x 2 methods, and a colour bar per criterion
+    9
+    >>> fig.axes[0].images[0].get_array().shape  # one cell per grid point
+    (3, 3)
     """
     from matplotlib.colors import LogNorm, Normalize
 
@@ -240,6 +282,20 @@ def plot_grid_samples(grid, pockets, *, n_side=5):
     Returns
     -------
     fig : matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr import TPGMR
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.experiments import extrapolation_grid, pocket_directions
+    >>> from sklearn_tpgmr.plotting import plot_grid_samples
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> grid = extrapolation_grid(data.X, data.frames, {"TP-GMR": TPGMR()}, n_points=5)
+    >>> pockets = pocket_directions(data.X, data.frames)
+    >>> fig = plot_grid_samples(grid, pockets, n_side=2)
+    >>> trajectories = [line for line in fig.axes[0].lines if len(line.get_xydata()) == 50]
+    >>> len(fig.axes), len(trajectories)  # 2 x 2 of the 5 x 5 cells
+    (1, 4)
     """
     names = list(grid["methods"])
     n = len(grid["x"])
@@ -272,6 +328,18 @@ def plot_generalisation(result, pockets):
     Returns
     -------
     fig : matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr import TPGMR
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.experiments import generalisation_tests, pocket_directions
+    >>> from sklearn_tpgmr.plotting import plot_generalisation
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> result = generalisation_tests(data.X, data.frames, {"TP-GMR": TPGMR()})
+    >>> fig = plot_generalisation(result, pocket_directions(data.X, data.frames))
+    >>> [ax.get_title() for ax in fig.axes]
+    ['goal rotated 120°', 'goal rotated 240°', 'goal 90°, start 270°']
     """
     names = result["names"]
     methods = list(result["methods"])
@@ -307,6 +375,18 @@ def plot_alpha_vs_gamma(result):
     Returns
     -------
     fig : matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr import AlphaTPGMR
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.experiments import alpha_vs_gamma
+    >>> from sklearn_tpgmr.plotting import plot_alpha_vs_gamma
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> result = alpha_vs_gamma(data.X, data.frames, AlphaTPGMR(), gammas=[0.0, -2.0])
+    >>> fig = plot_alpha_vs_gamma(result)
+    >>> len(fig.axes), len(fig.axes[0].lines)  # two frames per γ, and the fitted γ's two
+    (1, 6)
     """
     from matplotlib.colors import to_rgb
 
@@ -353,6 +433,26 @@ def save_reaching_figures(results, out_dir, *, dpi=110):
     -------
     paths : dict of str to pathlib.Path
         Figure name to file.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from sklearn_tpgmr.datasets import make_reaching
+    >>> from sklearn_tpgmr.experiments import reproduce_reaching
+    >>> from sklearn_tpgmr.plotting import save_reaching_figures
+    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
+    >>> results = reproduce_reaching(data, quick=True)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     paths = save_reaching_figures(results, tmp, dpi=20)
+    ...     written = sorted(path.name for path in paths.values() if path.is_file())
+    >>> for name in written:
+    ...     print(name)
+    alpha_vs_gamma.png
+    demonstrations.png
+    generalisation.png
+    grid_maps.png
+    grid_samples.png
+    loo_reproductions.png
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -399,6 +499,19 @@ def plot_grasp_errors(study, results, participants):
     Returns
     -------
     fig : matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr.datasets import make_horticulture
+    >>> from sklearn_tpgmr.experiments.horticulture import run_horticulture
+    >>> from sklearn_tpgmr.plotting import plot_grasp_errors
+    >>> study = make_horticulture(n_participants=2, random_state=0)
+    >>> results = run_horticulture(study, n_steps=50)
+    >>> fig = plot_grasp_errors(study, results, [0, 1])
+    >>> len(fig.axes)  # 2 participants x 2 methods, and the colour bar
+    5
+    >>> len(fig.axes[0].collections[0].get_offsets())  # one dot per plant of the tray
+    100
     """
     from matplotlib.colors import LogNorm
 
@@ -458,6 +571,19 @@ def save_horticulture_figures(study, results, out_dir, *, dpi=110):
     Returns
     -------
     paths : dict of str to pathlib.Path
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from sklearn_tpgmr.datasets import make_horticulture
+    >>> from sklearn_tpgmr.experiments.horticulture import run_horticulture
+    >>> from sklearn_tpgmr.plotting import save_horticulture_figures
+    >>> study = make_horticulture(n_participants=1, random_state=0)
+    >>> results = run_horticulture(study, n_steps=50)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     paths = save_horticulture_figures(study, results, tmp, dpi=20)
+    ...     print(paths["grasp_errors"].name, paths["grasp_errors"].is_file())
+    grasp_errors.png True
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
