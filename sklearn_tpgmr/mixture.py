@@ -6,6 +6,7 @@ The model holds ``K`` components shared across ``P`` frames: priors ``π_i`` and
 PbDlib so that the same data and settings give PbDlib's parameters.
 """
 
+import contextlib
 import functools
 import numbers
 import warnings
@@ -18,6 +19,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
+from threadpoolctl import ThreadpoolController
 
 from . import _gaussian as G
 from ._validation import check_demos, check_frames, check_n_components, check_times
@@ -29,15 +31,34 @@ __all__ = ["TPGMM", "fit_on_demos", "local_data"]
 _MIN_ITER = 5
 
 # A component whose effective number of points ``n_k`` falls below this is empty, and one whose
-# covariance has an eigenvalue below this fraction of its largest (in some frame) has collapsed
+# correlation matrix (the covariance scaled to a unit diagonal, so that the test does not depend
+# on the units of time and positions) has an eigenvalue below this, in some frame, has collapsed
 # onto a point or a line: EM re-seeds both (see ``_reseed``).
 _MIN_COUNT = 1.0
 _SINGULAR_RTOL = 1e-12
 
 _LOG_2PI = np.log(2.0 * np.pi)
 # EM works through the points in blocks whose largest temporary holds about this many doubles
-# (512 kB, cache-sized); small data sets are a single block.
-_EM_BLOCK_DOUBLES = 2**16
+# (2 MB, cache-sized); small data sets are a single block.
+_EM_BLOCK_DOUBLES = 2**18
+
+
+# Above this many (point coordinates x components), EM runs with single-threaded BLAS, as
+# scikit-learn's KMeans does: its products are cache-sized blocks, which a second BLAS thread
+# barely speeds up, and which it slows down many times over when the other cores are busy.
+_SINGLE_THREAD_ABOVE = 2**20
+
+
+@functools.lru_cache(maxsize=1)
+def _threadpool_controller():
+    return ThreadpoolController()
+
+
+def _em_blas_threads(size):
+    """Context for EM on ``size`` point coordinates times components (see above)."""
+    if size < _SINGLE_THREAD_ABOVE:
+        return contextlib.nullcontext()
+    return _threadpool_controller().limit(limits=1, user_api="blas")
 
 
 def local_data(X, frames, times):
@@ -120,7 +141,9 @@ def _log_prob(xt, weights, means, covariances):
     out = np.empty((K, N))
     step = max(1, _EM_BLOCK_DOUBLES // (P * K * D))
     for start in range(0, N, step):
-        z = factors @ xt[:, start : start + step]
+        # A contiguous copy of the block: multithreaded BLAS is erratic on a strided operand
+        # whose rows are far apart.
+        z = factors @ np.ascontiguousarray(xt[:, start : start + step])
         z -= centres
         z *= z
         out[:, start : start + step] = const - 0.5 * (sums @ z)
@@ -252,8 +275,13 @@ def regularization_scale(data, reg_covar_scale="absolute"):
 
 def _degenerate(weights, covariances, N):
     """Components that are empty (``n_k < 1``) or singular in some frame, and the singular ones."""
-    eig = np.linalg.eigvalsh(covariances)  # (K, P, D), ascending
-    singular = np.any(~(eig[..., 0] > _SINGULAR_RTOL * eig[..., -1]), axis=1)
+    diag = np.diagonal(covariances, axis1=-2, axis2=-1)  # (K, P, D)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = 1.0 / np.sqrt(diag)
+        eig = np.linalg.eigvalsh(
+            np.nan_to_num(covariances * scale[..., :, None] * scale[..., None, :], posinf=0.0)
+        )[..., 0]
+    singular = np.any(~(diag > 0).all(axis=-1) | ~(eig > _SINGULAR_RTOL), axis=1)
     return (weights * N < _MIN_COUNT) | singular, singular
 
 
@@ -436,16 +464,17 @@ def fit_on_demos(estimator, X, frames):
     data = local_data(X, frames, estimator.times_)
     scale = regularization_scale(data, estimator.reg_covar_scale)
     estimator.reg_covar_ = estimator.reg_covar * scale
-    fitted = fit_tpgmm(
-        data,
-        n_components=estimator.n_components,
-        init_params=estimator.init_params,
-        reg_covar=estimator.reg_covar_,
-        tol=estimator.tol,
-        max_iter=estimator.max_iter,
-        random_state=estimator.random_state,
-        verbose=estimator.verbose,
-    )
+    with _em_blas_threads(data.size * estimator.n_components):
+        fitted = fit_tpgmm(
+            data,
+            n_components=estimator.n_components,
+            init_params=estimator.init_params,
+            reg_covar=estimator.reg_covar_,
+            tol=estimator.tol,
+            max_iter=estimator.max_iter,
+            random_state=estimator.random_state,
+            verbose=estimator.verbose,
+        )
     for key, value in fitted.items():
         setattr(estimator, key + "_", value)
     estimator.n_features_in_ = d
