@@ -274,9 +274,9 @@ def _loo(make_model, X, F):
     return float(np.mean(errors))
 
 
-def _loo_reference(kind, X, F, times):
+def _loo_reference(kind, X, F, times, folds=None):
     errors = []
-    for i in range(X.shape[0]):
+    for i in range(X.shape[0] if folds is None else folds):
         keep = np.arange(X.shape[0]) != i
         if kind == "TPGMR":
             m = R.fit_tpgmr(X[keep], F[keep], times)
@@ -303,15 +303,30 @@ def leave_one_out(cfg):
         rmse = _loo(lambda cls=cls: cls(times=times), X, F)
         times_ = timed(lambda cls=cls: _loo(lambda: cls(times=times), X, F), cfg["loo_repeats"])
         ref_rmse = []
+        folds = cfg["loo_ref_folds"] or X.shape[0]
         ref = timed(
-            lambda n=cls.__name__, out=ref_rmse: out.append(_loo_reference(n, X, F, times)),
+            lambda n=cls.__name__, out=ref_rmse, k=folds: out.append(
+                _loo_reference(n, X, F, times, k)
+            ),
             1,
             warmup=0,
         )
+        ref = [t * X.shape[0] / folds for t in ref]
+        ref_note = "" if folds == X.shape[0] else f"~{folds} of {X.shape[0]} folds"
         peak = peak_mb(lambda cls=cls: _loo(lambda: cls(times=times), X, F))
-        note = f"LOO RMSE {rmse:.4f} (reference {ref_rmse[-1]:.4f})"
+        note = f"LOO RMSE {rmse:.4f} (reference {ref_rmse[-1]:.4f}"
+        note += ")" if folds == X.shape[0] else f" on its {folds} fold(s))"
         out.append(
-            row(cid, f"leave-one-out, {cls.__name__}", times_, peak, ref, note=note, data=data)
+            row(
+                cid,
+                f"leave-one-out, {cls.__name__}",
+                times_,
+                peak,
+                ref,
+                ref_note=ref_note,
+                note=note,
+                data=data,
+            )
         )
     return out
 
@@ -324,8 +339,20 @@ def large(cfg):
     model = TPGMR(n_components=8, times=times)
     fit_times = timed(lambda: model.fit(X, F), cfg["large_repeats"], warmup=0)
     n_iter = model.n_iter_
-    # The reference runs the same number of EM iterations (same algorithm, same stopping rule).
-    ref_fit = timed(lambda: R.fit_tpgmr(X, F, times, n_components=8, max_iter=n_iter), 1, warmup=0)
+    # The reference runs exactly as many EM iterations (its cost is linear in the demonstrations:
+    # --quick times it on some of them and scales).
+    n_ref_demos = cfg["large_ref_demos"] or n_demos
+    ref_fit = timed(
+        lambda: R.fit_tpgmr(
+            X[:n_ref_demos], F[:n_ref_demos], times, n_components=8, max_iter=n_iter, tol=-np.inf
+        ),
+        1,
+        warmup=0,
+    )
+    ref_fit = [t * n_demos / n_ref_demos for t in ref_fit]
+    ref_fit_note = f"~{n_ref_demos} demos x {n_demos // n_ref_demos}"
+    if n_ref_demos == n_demos:
+        ref_fit_note = ""
     fit_peak = peak_mb(lambda: TPGMR(n_components=8, times=times).fit(X, F))
     rng = np.random.default_rng(3)
     q = random_frames(rng, 1000, 3, 7)
@@ -341,6 +368,7 @@ def large(cfg):
             fit_times,
             fit_peak,
             ref_fit,
+            ref_note=ref_fit_note,
             note=f"{n_iter} EM iterations",
             data=data,
         ),
@@ -456,9 +484,12 @@ def main(argv=None):
         "loo_repeats": 5,
         "large_shape": (100, 1000),
         "large_repeats": 3,
+        "large_ref_demos": None,
+        "loo_ref_folds": None,
     }
     if args.quick:
         cfg.update(repeats=8, ref_repeats=1, ref_queries=4, loo_repeats=2, large_repeats=1)
+        cfg.update(large_ref_demos=10, loo_ref_folds=1)
     wanted = {c.strip() for c in args.cases.split(",") if c.strip()}
     info = machine()
     rows = []
