@@ -247,6 +247,13 @@ def _messages(reader, connections, path):
 
 def _read_bag(path, *, topic, hand_topic, time_column):
     """End-effector states (and the hand topic, if any) of a ROS 1 or ROS 2 bag."""
+    path = Path(path)
+    if path.suffix in (".db3", ".mcap") and (path.parent / "metadata.yaml").is_file():
+        path = path.parent  # a ROS 2 bag is its directory
+    ros1 = path.suffix == ".bag"
+    # What the path is can be told without rosbags; only reading a real bag needs it.
+    if path.is_dir() and not (path / "metadata.yaml").is_file():
+        raise _fail(path, "a directory, but not a ROS 2 bag (it has no metadata.yaml).")
     try:
         from rosbags.highlevel import AnyReader
     except ImportError:
@@ -254,12 +261,6 @@ def _read_bag(path, *, topic, hand_topic, time_column):
             f"{path}: reading ROS bags needs the 'rosbags' package: pip install "
             "'sklearn-tpgmr[ros]' (or pip install rosbags)."
         ) from None
-    path = Path(path)
-    if path.suffix in (".db3", ".mcap") and (path.parent / "metadata.yaml").is_file():
-        path = path.parent  # a ROS 2 bag is its directory
-    ros1 = path.suffix == ".bag"
-    if path.is_dir() and not (path / "metadata.yaml").is_file():
-        raise _fail(path, "a directory, but not a ROS 2 bag (it has no metadata.yaml).")
     try:
         reader = AnyReader([path], default_typestore=_ros_typestore(ros1))
         reader.open()
