@@ -162,6 +162,7 @@ else:
     with ThreadPoolExecutor(len(_INTERSPHINX)) as pool:
         _online = dict(zip(_INTERSPHINX, pool.map(_reachable, _INTERSPHINX.values()), strict=True))
 intersphinx_mapping = {name: (url, None) for name, url in _INTERSPHINX.items() if _online.get(name)}
+intersphinx_timeout = 10  # a reachable site that then stalls must not hang the build
 if len(intersphinx_mapping) < len(_INTERSPHINX):
     missing = sorted(set(_INTERSPHINX) - set(intersphinx_mapping))
     print(f"[sklearn_tpgmr docs] intersphinx off for unreachable sites: {', '.join(missing)}")
