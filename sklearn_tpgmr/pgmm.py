@@ -239,8 +239,10 @@ class MPGMM(RegressorMixin, BaseEstimator):
     origins with the constant; the scale weighs the origins against the orientation entries),
     and the ridge ``λI`` and the minimum-norm solution are not invariant to such maps. Only
     rotations about the global origin, which act orthogonally on ``Ω`` and on ``[t, x]``,
-    transform the reproductions exactly (to round-off). ``reg_covar`` is therefore absolute,
-    in the units of the data and of ``Ω``.
+    transform the reproductions exactly, up to round-off amplified by the condition number of
+    the ridge regression, ``||Σ_n γ_ni Ω_n Ω_nᵀ|| / λ``: with a few demonstrations and
+    ``λ = 1e-4`` the rotated reproductions agree to a few times 1e-8, with ``λ = 1e-2`` to
+    1e-10. ``reg_covar`` is therefore absolute, in the units of the data and of ``Ω``.
 
     References
     ----------
