@@ -174,14 +174,14 @@ def gmr(log_priors, means, covs, x_in, n_in=1, return_cov=True):
 # -- small matrices stored entry by entry -------------------------------------------------------
 # The reproduction solves millions of tiny (d x d, d = 2 or 3) systems. LAPACK's batched calls
 # cost ~10 us per call plus ~0.1 us per matrix; with the entries of the matrices as separate
-# arrays ("structure of arrays", matrix axes first) an unrolled Cholesky is a few dozen
-# element-wise operations over the whole batch, each of them vectorised. The loops below run over
-# the matrix indices (at most d^3 / 6 steps), never over data.
-_SOA_MAX_DIM = 8
+# arrays ("structure of arrays", matrix axes first) an unrolled LDL^T factorisation (Cholesky
+# without square roots; one reciprocal per pivot, no other division) is a few dozen element-wise
+# operations over the whole batch. The loops below run over the matrix indices (at most d^3 / 6
+# steps), never over data.
 
 
-def cholesky_soa(M, name="covariance"):
-    """Lower Cholesky factors of SPD matrices stored entry by entry.
+def ldl_soa(M, name="covariance"):
+    """``M = L D L^T`` factors of SPD matrices stored entry by entry.
 
     Parameters
     ----------
@@ -193,79 +193,95 @@ def cholesky_soa(M, name="covariance"):
 
     Returns
     -------
-    L : list of lists of ndarray
-        ``L[i][j]`` (``j <= i``) is entry ``(i, j)`` of the factors.
+    factors : tuple
+        ``(L, inv_pivots)``: ``L[i][j]`` (``j < i``) the entries of the unit lower-triangular
+        factor, ``inv_pivots[i]`` the reciprocals of the diagonal of ``D``.
+
+    Raises
+    ------
+    ValueError
+        If a pivot is not positive (the matrix is not positive definite).
     """
     d = M.shape[0]
-    L = [[None] * (i + 1) for i in range(d)]
+    L = [[None] * i for i in range(d)]
+    LD = [[None] * i for i in range(d)]  # L[i][k] * D[k]
+    inv_pivots = [None] * d
     for j in range(d):
         pivot = M[j, j]
         for k in range(j):
-            pivot = pivot - L[j][k] * L[j][k]
+            pivot = pivot - L[j][k] * LD[j][k]
         if not (pivot > 0).all():
             raise ValueError(
                 f"a {name} matrix is not symmetric positive definite; increase reg_covar, or "
                 "check for duplicated or constant features."
             )
-        L[j][j] = np.sqrt(pivot)
+        inv_pivots[j] = 1.0 / pivot
         for i in range(j + 1, d):
             s = M[i, j]
             for k in range(j):
-                s = s - L[i][k] * L[j][k]
-            L[i][j] = s / L[j][j]
-    return L
+                s = s - L[i][k] * LD[j][k]
+            LD[i][j] = s
+            L[i][j] = s * inv_pivots[j]
+    return L, inv_pivots
 
 
-def solve_soa(L, rhs):
-    """Solve ``L L^T x = rhs`` with factors from :func:`cholesky_soa`.
+def ldl_solve_soa(factors, rhs, out=None):
+    """Solve ``L D L^T x = rhs`` with factors from :func:`ldl_soa`.
 
     Parameters
     ----------
-    L : list of lists of ndarray
+    factors : tuple
     rhs : ndarray of shape (d, ...)
-        ``rhs[i]`` is entry ``i`` of every right-hand side; it broadcasts against ``L``'s
+        ``rhs[i]`` is entry ``i`` of every right-hand side; it broadcasts against the factors'
         entries (an extra axis holds several right-hand sides at once).
+    out : ndarray of shape (d, ...), default=None
+        Where to write the solutions.
 
     Returns
     -------
-    x : list of ndarray
-        ``x[i]`` is entry ``i`` of the solutions.
+    x : ndarray of shape (d, ...)
     """
+    L, inv_pivots = factors
     d = len(L)
-    y = [None] * d
+    x = [None] * d
     for i in range(d):
         s = rhs[i]
         for k in range(i):
-            s = s - L[i][k] * y[k]
-        y[i] = s / L[i][i]
-    x = [None] * d
+            s = s - L[i][k] * x[k]
+        x[i] = s
+    shape = np.broadcast_shapes(rhs.shape[1:], *(p.shape for p in inv_pivots))
+    if out is None:
+        out = np.empty((d,) + shape)
     for i in reversed(range(d)):
-        s = y[i]
+        s = x[i] * inv_pivots[i]
         for k in range(i + 1, d):
-            s = s - L[k][i] * x[k]
-        x[i] = s / L[i][i]
-    return x
+            s = s - L[k][i] * out[k]
+        out[i] = s
+    return out
 
 
-def inv_soa(L):
-    """Inverses ``(L L^T)^{-1}`` entry by entry, as an ndarray of shape (d, d, ...)."""
+def ldl_inv_soa(factors):
+    """Inverses ``(L D L^T)^{-1} = L^{-T} D^{-1} L^{-1}`` entry by entry, ``(d, d, ...)``."""
+    L, inv_pivots = factors
     d = len(L)
-    # W = L^{-1} (lower triangular), then the inverse is W^T W.
-    W = [[None] * (i + 1) for i in range(d)]
+    W = [[None] * i for i in range(d)]  # strictly lower entries of L^{-1} (unit diagonal)
     for j in range(d):
-        W[j][j] = 1.0 / L[j][j]
         for i in range(j + 1, d):
-            s = L[i][j] * W[j][j]
+            s = -L[i][j]
             for k in range(j + 1, i):
-                s = s + L[i][k] * W[k][j]
-            W[i][j] = -s / L[i][i]
-    shape = np.broadcast_shapes(*(W[i][j].shape for i in range(d) for j in range(i + 1)))
+                s = s - L[i][k] * W[k][j]
+            W[i][j] = s
+
+    def w(k, i):
+        return 1.0 if k == i else W[k][i]
+
+    shape = np.broadcast_shapes(*(p.shape for p in inv_pivots))
     out = np.empty((d, d) + shape)
     for i in range(d):
         for j in range(i + 1):
-            s = W[i][i] * W[i][j]
+            s = inv_pivots[i] * w(i, j)
             for k in range(i + 1, d):
-                s = s + W[k][i] * W[k][j]
+                s = s + W[k][i] * inv_pivots[k] * W[k][j]
             out[i, j] = s
             out[j, i] = out[i, j]
     return out

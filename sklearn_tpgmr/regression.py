@@ -39,9 +39,9 @@ from .relevance import (
 
 __all__ = ["TPGMR", "AlphaTPGMR"]
 
-# Doubles in the largest temporary array of one chunk of queries (2 MB: cache-sized, where the
+# Doubles that the temporary arrays of one chunk of queries touch (1 MB: cache-sized, where the
 # element-wise passes of the reproduction run fastest); see TPGMR._chunk_size.
-_CHUNK_DOUBLES = 2**18
+_CHUNK_DOUBLES = 2**17
 
 
 def _inverse_frames(frames):
@@ -78,7 +78,7 @@ def _condition_bound_ok(A, limit):
 
 
 # Reproduction works on the precision form of the Gaussians, with the entries of the small
-# matrices as separate arrays (see ``_gaussian.cholesky_soa``). Moving a Gaussian by a frame is
+# matrices as separate arrays (see ``_gaussian.ldl_soa``). Moving a Gaussian by a frame is
 # linear in its precision Λ and information vector η = Λ μ, so it is a matrix product of the
 # model's parameters (computed once at fit) with coefficients built from the frame alone.
 #
@@ -185,9 +185,9 @@ def _fuse_product(moved, log_weights, time_basis, weights, return_cov):
     static = fused.shape[-1] == 1
     if static:
         fused = fused[..., 0]  # (E, Q, K): one Gaussian per component and query
-    L = G.cholesky_soa(fused[2:n].reshape((d, d) + fused.shape[1:]), "product precision")
+    L = G.ldl_soa(fused[2:n].reshape((d, d) + fused.shape[1:]), "product precision")
     rhs = fused[n:].reshape((d, 2) + fused.shape[1:])  # rhs[a] = (η_x[a], Λ_xt[a])
-    x = np.stack(G.solve_soa(L, rhs))
+    x = G.ldl_solve_soa(L, rhs)
     u, v = x[:, 0], x[:, 1]  # Λ_xx^{-1} η_x and Λ_xx^{-1} Λ_xt, (d, Q, K[, T])
     lam_xt = rhs[:, 1]
     schur = fused[0] - (lam_xt * v).sum(axis=0)  # precision of the time marginal
@@ -196,14 +196,15 @@ def _fuse_product(moved, log_weights, time_basis, weights, return_cov):
             "a product precision matrix is not symmetric positive definite; increase reg_covar, "
             "or check for duplicated or constant features."
         )
-    # Time measured from the middle of the stamps (tc) keeps the quadratic below well scaled.
-    tc = basis[1]
-    mu = (fused[1] - (lam_xt * u).sum(axis=0)) / schur - t0  # time mean, (Q, K[, T])
-    u = u - v * t0  # the conditional mean of component k is u_k - v_k * tc
-    lw = log_weights if static else log_weights[:, None]
-    c = lw + 0.5 * np.log(schur)
+    mu = fused[1] - (lam_xt * u).sum(axis=0)
+    mu /= schur  # the time mean of every component, (Q, K[, T])
     if static:
-        # log r_k(t) = c - s/2 (tc - mu)^2, a quadratic in tc: one matrix product for all steps.
+        # Time measured from the middle of the stamps (tc) keeps the quadratic below well scaled:
+        # log r_k(t) = c - s/2 (tc - mu)^2 is a quadratic in tc, one matrix product for all steps.
+        mu -= t0
+        u = u - v * t0  # the conditional mean of component k is u_k - v_k * tc
+        tt = basis[1]
+        c = log_weights + 0.5 * np.log(schur)
         hs = 0.5 * schur
         coef = np.empty((Q, K, 3))
         coef[..., 0] = c - hs * mu * mu
@@ -211,24 +212,36 @@ def _fuse_product(moved, log_weights, time_basis, weights, return_cov):
         coef[..., 2] = -hs
         log_r = (coef.reshape(Q * K, 3) @ basis).reshape(Q, K, T)
     else:
-        z = tc - mu
-        log_r = c - (0.5 * schur) * (z * z)
+        # One Gaussian per component and step: element-wise, in place where possible.
+        tt = basis[1] + t0  # the time stamps; the conditional mean is u_k - v_k * t
+        z2 = np.subtract(tt, mu, out=mu)
+        z2 *= z2
+        z2 *= schur
+        log_r = np.log(schur)
+        log_r -= z2
+        log_r *= 0.5
+        log_r += log_weights[:, None]
     log_r -= log_r.max(axis=1, keepdims=True)
     e = np.exp(log_r, out=log_r)  # unnormalised responsibilities (Q, K, T)
     den = e.sum(axis=1)
     if static:
         uv = np.concatenate([u, v]).transpose(1, 0, 2)  # (Q, 2d, K)
         num = np.matmul(uv, e)  # (Q, 2d, T)
-        mean = ((num[:, :d] - tc * num[:, d:]) / den[:, None]).transpose(1, 0, 2)  # (d, Q, T)
+        mean = ((num[:, :d] - tt * num[:, d:]) / den[:, None]).transpose(1, 0, 2)  # (d, Q, T)
     else:
-        mean = ((u - v * tc) * e).sum(axis=2) / den
+        mean = np.empty((d, Q, T))
+        for a in range(d):
+            m = v[a] * tt
+            np.subtract(u[a], m, out=m)
+            m *= e
+            np.divide(m.sum(axis=1), den, out=mean[a])
     cov = None
     if return_cov:
-        cov_k = G.inv_soa(L)  # (d, d, Q, K[, T])
+        cov_k = G.ldl_inv_soa(L)  # (d, d, Q, K[, T])
         if static:
             u, v, cov_k = u[..., None], v[..., None], cov_k[..., None]
         r = e / den[:, None]
-        dev = (u - v * tc) - mean[:, :, None]  # (d, Q, K, T)
+        dev = (u - v * tt) - mean[:, :, None]  # (d, Q, K, T)
         cov = np.empty((Q, T, d, d))
         for a in range(d):
             for b in range(a + 1):
@@ -251,11 +264,11 @@ def _fuse_gmr(moved, weights, return_cov):
     else:
         fused = np.einsum("qtepf,pft->qet", C, table)
     F = np.moveaxis(fused, 1, 0)  # (E, Q, T)
-    L = G.cholesky_soa(F[:n].reshape((d, d) + F.shape[1:]), "product precision")
-    mean = np.stack(G.solve_soa(L, F[n:]), axis=-1)
+    L = G.ldl_soa(F[:n].reshape((d, d) + F.shape[1:]), "product precision")
+    mean = np.moveaxis(G.ldl_solve_soa(L, F[n:]), 0, -1)
     if not return_cov:
         return mean, None
-    return mean, np.moveaxis(G.inv_soa(L), (0, 1), (-2, -1))
+    return mean, np.moveaxis(G.ldl_inv_soa(L), (0, 1), (-2, -1))
 
 
 class TPGMR(RegressorMixin, BaseEstimator):
@@ -487,12 +500,16 @@ class TPGMR(RegressorMixin, BaseEstimator):
         K, P, D = self.means_.shape
         T = times.shape[0]
         per_step = frames.ndim == 5 or (weights is not None and weights.shape[0] > 1)
+        d = D - 1
         if self.fusion == "product":
-            # The largest arrays: the fused parameters (E entries per component and step when
-            # the weights or the frames change over time), then (K, T) per query.
-            per_query = K * T * (D * D + 1 if per_step else 1) + P * K * (D * D + 1)
+            # Per step (weights or frames that change over time): the fused parameters (D*D + 1
+            # entries per component and step) and about eight (K, T) arrays per query; static:
+            # a few (K, T) arrays, where larger chunks amortise the per-call overheads (the
+            # factors were tuned on the benchmark's cases 4 and 6).
+            per_query = K * T * (D * D + 1 + 8 if per_step else 2) + P * K * (D * D + 1)
         else:
-            per_query = T * D * D + (T if frames.ndim == 5 else 1) * P * D**4
+            E = d * d + d
+            per_query = T * (E + 8) + (T if frames.ndim == 5 else 1) * P * E * E
         return max(1, _CHUNK_DOUBLES // per_query)
 
     def _reproduce(self, frames, times, weights, return_cov, inverse=None):
