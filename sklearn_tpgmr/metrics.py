@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validation import _as_float_array, check_frames
 from .frames import to_local
 
 __all__ = [
@@ -29,8 +30,8 @@ __all__ = [
 
 
 def _check_pair(y_true, y_pred):
-    y_true = np.asarray(y_true, dtype=float)
-    y_pred = np.asarray(y_pred, dtype=float)
+    y_true = _as_float_array(y_true, "y_true")
+    y_pred = _as_float_array(y_pred, "y_pred")
     if y_true.ndim != 3:
         raise ValueError(
             "y_true must have shape (n_trajectories, n_steps, n_features); found shape "
@@ -112,7 +113,7 @@ _BOX_SLACK = 1e-9
 
 
 def _check_trajectories(y, name, *, min_steps=1):
-    y = np.asarray(y, dtype=float)
+    y = _as_float_array(y, name)
     if y.ndim != 3 or y.shape[1] < min_steps:
         raise ValueError(
             f"{name} must have shape (n_trajectories, n_steps, n_features) with n_steps >= "
@@ -255,7 +256,7 @@ def _check_frame_indices(frame_indices, n_frames):
 
 
 def _check_trajectory_frames(y, frames, y_name):
-    frames = np.asarray(frames, dtype=float)
+    frames = _as_float_array(frames, "frames")
     d = y.shape[2]
     if frames.ndim not in (4, 5) or frames.shape[-2:] != (d + 1, d + 1):
         raise ValueError(
@@ -268,9 +269,7 @@ def _check_trajectory_frames(y, frames, y_name):
             f"frames of shape {frames.shape} do not match the {y.shape[0]} trajectories of "
             f"{y.shape[1]} steps in {y_name}."
         )
-    if not np.all(np.isfinite(frames)):
-        raise ValueError("frames must be finite; found NaN or inf.")
-    return frames
+    return check_frames(frames, n_features=d)
 
 
 def constraint_boxes(X, frames, *, n_points=10, frame_indices=(0, -1), margin=0.0):

@@ -239,6 +239,11 @@ class GoldenSectionSearchCV(MetaEstimatorMixin, BaseEstimator):
         self : GoldenSectionSearchCV
         """
         bounds = self._check_search()
+        if y is None and self.estimator.__sklearn_tags__().target_tags.required:
+            raise ValueError(
+                f"{type(self.estimator).__name__} needs y (the frames, passed as fit(X, frames)); "
+                "found None."
+            )
         cv = check_cv(self.cv, y, classifier=False)
         self.n_splits_ = cv.get_n_splits(X, y)
         values, fold_scores, fit_times = [], [], []

@@ -167,3 +167,15 @@ def test_noise_free_option():
     h = rec[:, 8]
     still = rec[np.argmax(h > 0.5) - 3 : np.argmax(h > 0.5) + 3, 1:4]
     assert np.ptp(still, axis=0).max() < 0.003  # holding still at the grasp
+
+
+def test_load_horticulture_names_a_malformed_manifest(tmp_path):
+    make_horticulture(n_participants=1, random_state=0, directory=tmp_path)
+    manifest = json.loads((tmp_path / "study.json").read_text())
+    del manifest["demos"][0]["target"]
+    (tmp_path / "study.json").write_text(json.dumps(manifest))
+    with pytest.raises(
+        ValueError,
+        match="study.json: a demonstration entry lacks the key 'target'",
+    ):
+        load_horticulture(tmp_path)

@@ -116,7 +116,11 @@ def test_constraint_error_works_on_a_batched_grid():
         (lambda: end_point_error(np.zeros((2, 5, 2)), np.zeros((3, 5, 2))), "same numbers"),
         (lambda: end_point_error(np.zeros((2, 5)), np.zeros((2, 5, 2))), "y_true"),
         (lambda: path_length(np.full((1, 3, 2), np.nan)), "finite"),
-        (lambda: constraint_boxes(np.zeros((2, 5, 2)), np.zeros((2, 2, 3, 3))), "n_points"),
+        (
+            lambda: constraint_boxes(np.zeros((2, 5, 2)), np.broadcast_to(np.eye(3), (2, 2, 3, 3))),
+            "n_points",
+        ),
+        (lambda: constraint_boxes(np.zeros((2, 20, 2)), np.zeros((2, 2, 3, 3))), "last row"),
         (
             lambda: constraint_boxes(
                 np.zeros((2, 20, 2)), np.broadcast_to(np.eye(3), (2, 2, 3, 3)), frame_indices=(0, 2)

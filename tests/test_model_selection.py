@@ -135,3 +135,11 @@ def test_invalid_search_parameters(reaching, kwargs, match):
     params = {"param_name": "gamma", "bounds": (-1.0, 0.0), **kwargs}
     with pytest.raises(ValueError, match=match):
         GoldenSectionSearchCV(AlphaTPGMR(gamma=0.0), **params).fit(reaching.X, reaching.frames)
+
+
+def test_search_names_missing_or_mismatched_frames(reaching):
+    search = GoldenSectionSearchCV(AlphaTPGMR(gamma=0.0), "gamma", (-1.0, 0.0), cv=2)
+    with pytest.raises(ValueError, match="needs y \\(the frames"):
+        search.fit(reaching.X)
+    with pytest.raises(ValueError, match="inconsistent numbers of samples: \\[5, 4\\]"):
+        search.fit(reaching.X, reaching.frames[:4])

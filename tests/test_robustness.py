@@ -192,8 +192,8 @@ SEARCH_DIFFERENT = {
         ValueError,
         "n_splits=2 greater than the number of samples: n_samples=1",
     ),
-    # cross_validate calls fit(X) when y is None: Python's own message, which names the argument.
-    "no frames": (TypeError, r"fit\(\) missing 1 required positional argument: 'frames'"),
+    # The search itself asks for the frames before any fold runs.
+    "no frames": (ValueError, r"needs y \(the frames, passed as fit\(X, frames\)\); found None"),
 }
 
 
@@ -445,13 +445,6 @@ def test_path_length_and_constraint_metrics_reject_bad_input(data):
         metrics.constraint_boxes(X, F, frame_indices=(0, 5))
 
 
-_METRICS_GAP = (
-    "metrics.py converts with np.asarray and checks frames itself, not through _validation "
-    "(check_frames / _as_float_array); metrics.py is not this change's to edit"
-)
-
-
-@pytest.mark.xfail(strict=True, reason=_METRICS_GAP)
 @pytest.mark.parametrize(
     "case",
     ["ragged y_true", "strings", "last row", "singular A"],

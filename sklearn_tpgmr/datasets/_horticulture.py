@@ -403,19 +403,27 @@ def load_horticulture(directory):
         )
     except (ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"{path}: not a study manifest ({exc!r}).") from None
-    n_participants = 1 + max(int(d["participant"]) for d in demos)
-    n_repeats = 1 + max(int(d["repeat"]) for d in demos)
-    recordings = [[None] * n_repeats for _ in range(n_participants)]
-    targets = np.full((n_participants, n_repeats, 3), np.nan)
-    index = np.full((n_participants, n_repeats), -1)
-    for d in demos:
-        i, r = int(d["participant"]), int(d["repeat"])
-        f = d["file"]
-        recordings[i][r] = (
-            tuple(str(directory / x) for x in f) if isinstance(f, list) else str(directory / f)
-        )
-        targets[i, r] = d["target"]
-        index[i, r] = int(d.get("target_index", -1))
+    try:
+        n_participants = 1 + max(int(d["participant"]) for d in demos)
+        n_repeats = 1 + max(int(d["repeat"]) for d in demos)
+        recordings = [[None] * n_repeats for _ in range(n_participants)]
+        targets = np.full((n_participants, n_repeats, 3), np.nan)
+        index = np.full((n_participants, n_repeats), -1)
+        for d in demos:
+            i, r = int(d["participant"]), int(d["repeat"])
+            f = d["file"]
+            recordings[i][r] = (
+                tuple(str(directory / x) for x in f) if isinstance(f, list) else str(directory / f)
+            )
+            targets[i, r] = d["target"]
+            index[i, r] = int(d.get("target_index", -1))
+    except KeyError as exc:
+        raise ValueError(
+            f"{path}: a demonstration entry lacks the key {exc.args[0]!r} (each needs "
+            "'participant', 'repeat', 'file' and 'target')."
+        ) from None
+    except (ValueError, TypeError, IndexError, AttributeError) as exc:
+        raise ValueError(f"{path}: a demonstration entry is malformed ({exc}).") from None
     missing = [
         (i, r) for i in range(n_participants) for r in range(n_repeats) if recordings[i][r] is None
     ]
