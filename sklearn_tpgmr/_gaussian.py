@@ -249,13 +249,12 @@ def ldl_solve_soa(factors, rhs, out=None):
         for k in range(i):
             s = s - L[i][k] * x[k]
         x[i] = s
-    shape = np.broadcast_shapes(rhs.shape[1:], *(p.shape for p in inv_pivots))
-    if out is None:
-        out = np.empty((d,) + shape)
     for i in reversed(range(d)):
         s = x[i] * inv_pivots[i]
         for k in range(i + 1, d):
             s = s - L[k][i] * out[k]
+        if out is None:
+            out = np.empty((d,) + s.shape)
         out[i] = s
     return out
 

@@ -44,37 +44,45 @@ __all__ = ["TPGMR", "AlphaTPGMR"]
 _CHUNK_DOUBLES = 2**17
 
 
-def _inverse_frames(frames):
-    """``B = A^{-1}`` and ``c = A^{-1} b`` of validated homogeneous frames ``(..., d+1, d+1)``."""
+def _inverse_frames(frames, det=None):
+    """``B = A^{-1}`` and ``c = A^{-1} b`` of validated homogeneous frames ``(..., d+1, d+1)``.
+
+    ``det``: the determinants of the ``A`` when already computed (2 x 2 only).
+    """
     A, b = split(frames)
     if A.shape[-1] == 2:
         # The adjugate: a handful of element-wise operations instead of a batched LAPACK call.
-        B = np.empty_like(A)
-        B[..., 0, 0] = A[..., 1, 1]
-        B[..., 1, 1] = A[..., 0, 0]
-        B[..., 0, 1] = -A[..., 0, 1]
-        B[..., 1, 0] = -A[..., 1, 0]
-        B /= (A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0])[..., None, None]
+        if det is None:
+            det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
+        B = np.swapaxes(A[..., ::-1, ::-1], -1, -2) / det[..., None, None]  # [[d, b], [c, a]]
+        B[..., 0, 1] *= -1.0
+        B[..., 1, 0] *= -1.0
     else:
         B = np.linalg.inv(A)
     return B, (B @ b[..., None])[..., 0]
 
 
-def _condition_bound_ok(A, limit):
-    """Whether ``||A||_F ||A^{-1}||_F < limit`` (a bound on cond_2) for every matrix of ``A``."""
-    norm2 = (A * A).sum(axis=(-1, -2))
+def _checked_inverse(frames, limit):
+    """:func:`_inverse_frames` if ``||A||_F ||A^{-1}||_F < limit`` (a bound on cond_2) for every
+    frame, else None."""
+    A = frames[..., :-1, :-1]
+    norm2 = np.einsum("...ij,...ij->...", A, A)
     if not (norm2 > 1e-200).all():
-        return False
+        return None
     if A.shape[-1] == 2:
         # For 2 x 2 matrices ||A^{-1}||_F = ||A||_F / |det A|.
         det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
-        return bool((norm2 < limit * np.abs(det)).all())
+        if not (norm2 < limit * np.abs(det)).all():
+            return None
+        return _inverse_frames(frames, det)
     with np.errstate(all="ignore"):
         try:
-            inv2 = (np.linalg.inv(A) ** 2).sum(axis=(-1, -2))
+            inverse = _inverse_frames(frames)
         except np.linalg.LinAlgError:
-            return False
-        return bool((norm2 * inv2 < limit * limit).all())
+            return None
+        if not (norm2 * np.einsum("...ij,...ij->...", inverse[0], inverse[0]) < limit**2).all():
+            return None
+    return inverse
 
 
 # Reproduction works on the precision form of the Gaussians, with the entries of the small
@@ -518,7 +526,7 @@ class TPGMR(RegressorMixin, BaseEstimator):
         if self.fusion == "gmr":
             table = self._frame_gmr_ if times is self.times_ else self._frame_gmr(times)
         Q = frames.shape[0]
-        step = self._chunk_size(frames, times, weights)
+        step = Q if Q == 1 else self._chunk_size(frames, times, weights)
         if Q <= step:
             moved = self._move(frames, times, table, inverse)
             return self._fuse_moved(moved, times, weights, return_cov)
@@ -560,13 +568,10 @@ class TPGMR(RegressorMixin, BaseEstimator):
         ):
             unit = np.zeros(d + 1)
             unit[d] = 1.0
-            A = frames[..., :d, :d]
-            if (
-                np.isfinite(frames).all()
-                and np.abs(frames[..., d, :] - unit).max() <= 1e-12
-                and _condition_bound_ok(A, 1e-1 * MAX_FRAME_CONDITION)
-            ):
-                return frames, _inverse_frames(frames)
+            if np.isfinite(frames).all() and np.abs(frames[..., d, :] - unit).max() <= 1e-12:
+                inverse = _checked_inverse(frames, 1e-1 * MAX_FRAME_CONDITION)
+                if inverse is not None:
+                    return frames, inverse
         frames = check_frames(frames, n_steps=n_steps, n_features=d, n_frames=P)
         return frames, None
 
