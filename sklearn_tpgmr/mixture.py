@@ -276,6 +276,22 @@ def regularization_scale(data, reg_covar_scale="absolute"):
 def _degenerate(weights, covariances, N):
     """Components that are empty (``n_k < 1``) or singular in some frame, and the singular ones."""
     diag = np.diagonal(covariances, axis1=-2, axis2=-1)  # (K, P, D)
+    if (diag > 0).all():
+        # Fast path, the same verdict: the correlation matrix C has trace D, so its largest
+        # eigenvalue is at most D and its smallest at least det(C) / D^(D-1); det(C) comes from
+        # a Cholesky factorisation, cheaper than the eigenvalues. Only when that bound does not
+        # clear the threshold are the eigenvalues computed.
+        D = diag.shape[-1]
+        try:
+            L = np.linalg.cholesky(covariances)
+        except np.linalg.LinAlgError:
+            L = None
+        if L is not None:
+            log_det_c = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(-1)
+            log_det_c -= np.log(diag).sum(-1)
+            if (log_det_c - (D - 1) * np.log(D) > np.log(_SINGULAR_RTOL) + 1e-9).all():
+                singular = np.zeros(weights.shape[0], dtype=bool)
+                return (weights * N < _MIN_COUNT) | singular, singular
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = 1.0 / np.sqrt(diag)
         eig = np.linalg.eigvalsh(
@@ -317,6 +333,8 @@ def _repair(data, weights, means, covariances, n_iter, reseeds, spent):
     ``reg_covar`` holds it positive definite, and is an error if its covariance is singular.
     """
     bad, singular = _degenerate(weights, covariances, data.shape[0])
+    if not bad.any():  # the usual case, without the array work below
+        return weights, means, covariances
     again = np.flatnonzero(bad & spent & singular)
     if again.size:
         raise ValueError(
@@ -361,7 +379,7 @@ def fit_tpgmm(
         log_norm, resp = _normalize(_log_prob(xt, weights, means, covariances))
         weights, means, covariances = _m_step_features(xt, (P, D), resp, reg_covar)
         # PbDlib records the log-likelihood of the model before this M-step.
-        lower_bounds.append(float(np.mean(log_norm)))
+        lower_bounds.append(float(log_norm.sum()) / N)  # the mean (np.mean's own sum)
         if verbose:
             print(f"EM iteration {n_iter}: average log-likelihood {lower_bounds[-1]:.6f}")
         weights, means, covariances = _repair(
