@@ -6,13 +6,15 @@ covariances being shared across situations (PbDlib ``EM_stdPGMM.m``, after Wilso
 1999). A trajectory for new frames is obtained by GMR on time with the centres ``Z_i Ω*``.
 """
 
+import numbers
 import warnings
 
 import numpy as np
+from joblib import Parallel, delayed, effective_n_jobs
 from scipy.special import logsumexp
 from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
 from sklearn.exceptions import ConvergenceWarning
-from sklearn.utils._param_validation import StrOptions
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
@@ -26,6 +28,9 @@ __all__ = ["MPGMM", "task_parameter_vector"]
 # Relative cut-off of the Gram eigenvalues in the Z update: a hundred times the round-off of
 # sums over many points (~1e-14), so any reg_covar above it acts as a plain ridge.
 _GRAM_RTOL = 1e-12
+
+# Doubles in the temporaries of one chunk of queries in predict (16 MB).
+_CHUNK_DOUBLES = 2**21
 
 
 def task_parameter_vector(frames, task_parameters="position_orientation"):
@@ -192,6 +197,13 @@ class MPGMM(RegressorMixin, BaseEstimator):
         Seeds ``"kmeans"`` and ``"random"`` initialisation.
     verbose : int, default=0
         Print the log-likelihood at every PGMM EM iteration when positive.
+    batch_size : int or "auto", default="auto"
+        Queries reproduced together by ``predict``; ``"auto"`` keeps the temporary arrays of a
+        chunk to a few megabytes, so that memory grows with the output only. Results do not
+        depend on it.
+    n_jobs : int, default=None
+        Parallel jobs over the chunks of queries in ``predict`` (joblib, threads by default).
+        ``None`` means 1 unless in a joblib context; ``-1`` uses all processors.
 
     Attributes
     ----------
@@ -275,6 +287,8 @@ class MPGMM(RegressorMixin, BaseEstimator):
         # TPGMM's, but reg_covar is absolute here (no reg_covar_scale): see the Notes.
         **{k: v for k, v in TPGMM._parameter_constraints.items() if k != "reg_covar_scale"},
         "task_parameters": [StrOptions({"position_orientation", "position"})],
+        "batch_size": [Interval(numbers.Integral, 1, None, closed="left"), StrOptions({"auto"})],
+        "n_jobs": [numbers.Integral, None],
     }
 
     def __init__(
@@ -289,6 +303,8 @@ class MPGMM(RegressorMixin, BaseEstimator):
         init_params="time",
         random_state=None,
         verbose=0,
+        batch_size="auto",
+        n_jobs=None,
     ):
         self.n_components = n_components
         self.times = times
@@ -299,6 +315,8 @@ class MPGMM(RegressorMixin, BaseEstimator):
         self.init_params = init_params
         self.random_state = random_state
         self.verbose = verbose
+        self.batch_size = batch_size
+        self.n_jobs = n_jobs
 
     def _omega(self, frames):
         """``Ω`` per situation and step, ``(n, S, n_params)`` with ``S`` 1 or ``n_steps``."""
@@ -370,14 +388,37 @@ class MPGMM(RegressorMixin, BaseEstimator):
             n_features=self.n_features_in_,
             n_frames=self.n_frames_in_,
         )
-        centres = _centres(self.centers_coef_, self._omega(frames))  # (Q,S,K,D)
-        mean, cov = G.gmr(
-            np.log(self.weights_),
-            centres,
-            self.covariances_,
-            times[None, :, None],
-            return_cov=return_cov,
-        )
+        Q, T = frames.shape[0], times.shape[0]
+        K, D = self.covariances_.shape[:2]
+        step = self.batch_size
+        if step == "auto":  # GMR's largest temporaries hold about K * T * D * D per query
+            step = max(1, _CHUNK_DOUBLES // (K * T * D * D))
+
+        def run(start):
+            centres = _centres(self.centers_coef_, self._omega(frames[start : start + step]))
+            return G.gmr(
+                np.log(self.weights_),
+                centres,  # (Q, S, K, D)
+                self.covariances_,
+                times[None, :, None],
+                return_cov=return_cov,
+            )
+
+        starts = range(0, Q, step)
+        if Q <= step:
+            mean, cov = run(0)
+            return (mean, cov) if return_cov else mean
+        if effective_n_jobs(self.n_jobs) == 1:
+            parts = map(run, starts)
+        else:
+            parts = Parallel(n_jobs=self.n_jobs, prefer="threads")(delayed(run)(i) for i in starts)
+        d = self.n_features_in_
+        mean = np.empty((Q, T, d))
+        cov = np.empty((Q, T, d, d)) if return_cov else None
+        for start, (m, c) in zip(starts, parts, strict=True):
+            mean[start : start + step] = m
+            if return_cov:
+                cov[start : start + step] = c
         return (mean, cov) if return_cov else mean
 
     def score(self, X, frames):

@@ -15,7 +15,7 @@ import pytest
 from conftest import make_demos, random_frames
 from numpy.testing import assert_allclose
 
-from sklearn_tpgmr import TPGMR, AlphaTPGMR
+from sklearn_tpgmr import MPGMM, TPGMR, AlphaTPGMR
 from sklearn_tpgmr.datasets import make_reaching
 
 # The reference lives in the repository's benchmarks/ folder, beside tests/.
@@ -217,3 +217,15 @@ def test_frames_the_fast_check_refuses_get_check_frames_verdict(reaching):
         model.predict(nan)
     with pytest.raises(ValueError, match="frames per situation"):
         model.predict(F[:, :1])
+
+
+def test_mpgmm_chunks_and_jobs_do_not_change_the_numbers(reaching):
+    X, F, _ = reaching
+    queries = random_frames(np.random.default_rng(12), (9, F.shape[1]), X.shape[2])
+    model = MPGMM().fit(X, F)
+    mean, cov = model.predict(queries, return_cov=True)
+    for params in ({"batch_size": 1}, {"batch_size": 4, "n_jobs": 2}):
+        chunked_mean, chunked_cov = model.set_params(**params).predict(queries, return_cov=True)
+        assert_allclose(chunked_mean, mean, rtol=0, atol=1e-12)
+        assert_allclose(chunked_cov, cov, rtol=0, atol=1e-12)
+    assert {"batch_size", "n_jobs"} <= set(MPGMM().get_params())
