@@ -10,6 +10,7 @@ Two fusion orders are offered (see the user guide):
 Both accept per-step frame weights, applied by scaling precisions (paper eq. 5).
 """
 
+import math
 import numbers
 
 import numpy as np
@@ -118,10 +119,6 @@ def _product_parameters(precisions, means):
     return theta
 
 
-# Entries of the product-fusion parameters θ -> spatial dimension d.
-_PRODUCT_DIMS = {2 + d * d + 2 * d: d for d in range(1, 64)}
-
-
 def _product_coefficients(B, c):
     """Linear maps ``θ -> θ'`` of components moved by frames, ``(..., E, E)`` from B, c."""
     d = B.shape[-1]
@@ -179,7 +176,7 @@ def _fuse_product(moved, log_weights, time_basis, weights, return_cov):
     cov : ndarray of shape (Q, T, d, d) or None
     """
     P, E, Q, S, K = moved.shape
-    d = _PRODUCT_DIMS[E]
+    d = math.isqrt(E - 1) - 1  # E = 2 + d * d + 2 * d
     n = 2 + d * d
     t0, basis = time_basis
     T = basis.shape[1]

@@ -92,13 +92,14 @@ def test_moving_frames_match_the_reference(reaching, queries, fusion):
 
 
 @pytest.mark.parametrize("fusion", FUSIONS)
-def test_three_frames_in_three_dimensions(fusion):
-    X, F = make_demos(n_demos=4, n_steps=30, n_features=3, n_frames=3, random_state=2)
+@pytest.mark.parametrize("d", [3, 7])
+def test_three_frames_in_more_dimensions(fusion, d):
+    X, F = make_demos(n_demos=4, n_steps=30, n_features=d, n_frames=3, random_state=2)
     times = np.linspace(0.0, 1.0, 30)
     model = TPGMR(n_components=4, fusion=fusion).fit(X, F)
     ref = R.fit_tpgmr(X, F, times, n_components=4, fusion=fusion)
     assert_allclose(model.means_, ref["means"], rtol=0, atol=ATOL)
-    Fq = random_frames(np.random.default_rng(0), (3, 3), 3)
+    Fq = random_frames(np.random.default_rng(0), (3, 3), d)
     w = np.linspace(0.5, 1.5, 3 * 30).reshape(3, 30)
     for weights in (None, w):
         mean, cov = model.predict(Fq, return_cov=True, frame_weights=weights)
