@@ -15,7 +15,9 @@ Cases (reaching data: d = 2, P = 2, K = 3, 200 steps, unless stated):
 4. predict 10,000 queries in one call (throughput, peak memory);
 5. the paper's leave-one-out (PbDlib's ``Data02.mat`` when present) for TPGMR, AlphaTPGMR and
    MPGMM;
-6. large: 100 demonstrations x 1,000 steps, d = 7, P = 3, K = 8: fit, and 1,000 predictions.
+6. large: 100 demonstrations x 1,000 steps, d = 7, P = 3, K = 8: fit, and 1,000 predictions;
+7. the speed-up of ``n_jobs=2``, and a Dask ``LocalCluster``, on the horticulture experiment
+   (``benchmarks/parallel.py``).
 
 New cases are functions registered with :func:`case`; ``--cases`` selects them by id.
 """
@@ -384,6 +386,13 @@ def large(cfg):
     ]
 
 
+@case
+def parallel(cfg):
+    from benchmarks.parallel import horticulture_speedup
+
+    return horticulture_speedup(cfg, row)
+
+
 # -- machine and report --------------------------------------------------------------------------
 def machine():
     cpu = platform.processor()
@@ -486,10 +495,12 @@ def main(argv=None):
         "large_repeats": 3,
         "large_ref_demos": None,
         "loo_ref_folds": None,
+        "parallel_repeats": 3,
     }
     if args.quick:
         cfg.update(repeats=8, ref_repeats=1, ref_queries=4, loo_repeats=2, large_repeats=1)
         cfg.update(large_ref_demos=10, loo_ref_folds=1)
+        cfg.update(parallel_repeats=1)
     wanted = {c.strip() for c in args.cases.split(",") if c.strip()}
     info = machine()
     rows = []
