@@ -177,12 +177,13 @@ def _scatter(xt, resp, means):
     K, P, D = means.shape
     N = xt.shape[1]
     centres = means.reshape(K, P * D, 1)
-    out = np.zeros((K, P, D, D))
+    out = None
     step = max(1, _EM_BLOCK_DOUBLES // (K * P * D))
     for start in range(0, N, step):
         diff = xt[:, start : start + step] - centres  # (K, P * D, n)
         weighted = (diff * resp[:, None, start : start + step]).reshape(K, P, D, -1)
-        out += np.matmul(weighted, np.swapaxes(diff.reshape(K, P, D, -1), -1, -2))
+        block = np.matmul(weighted, np.swapaxes(diff.reshape(K, P, D, -1), -1, -2))
+        out = block if out is None else out + block
     return out
 
 
@@ -196,17 +197,21 @@ def _m_step(data, resp, reg_covar):
 
     ``reg_covar`` is a float or, per frame and dimension, ``(P, D)``.
     """
-    return _m_step_features(_features(data), data.shape[1:], resp.T, reg_covar)
+    D = data.shape[2]
+    return _m_step_features(_features(data), data.shape[1:], resp.T, _diagonal(reg_covar, D))
 
 
-def _m_step_features(xt, shape, resp, reg_covar):
-    """:func:`_m_step` on :func:`_features` ``(P * D, N)`` with responsibilities (K, N)."""
+def _m_step_features(xt, shape, resp, reg):
+    """:func:`_m_step` on :func:`_features` ``(P * D, N)`` with responsibilities (K, N).
+
+    ``reg`` is ``_diagonal(reg_covar, D)``.
+    """
     P, D = shape
     N = xt.shape[1]
     nk = resp.sum(axis=1) + 10 * np.finfo(float).eps
     means = (resp @ xt.T).reshape(-1, P, D) / nk[:, None, None]
     covariances = _scatter(xt, resp, means) / nk[:, None, None, None]
-    covariances = G.symmetrize(covariances) + _diagonal(reg_covar, D)
+    covariances = G.symmetrize(covariances) + reg
     return nk / N, means, covariances
 
 
@@ -375,9 +380,10 @@ def fit_tpgmm(
     lower_bounds = []
     converged = False
     xt = _features(data)
+    reg = _diagonal(reg_covar, D)
     for n_iter in range(1, max_iter + 1):
         log_norm, resp = _normalize(_log_prob(xt, weights, means, covariances))
-        weights, means, covariances = _m_step_features(xt, (P, D), resp, reg_covar)
+        weights, means, covariances = _m_step_features(xt, (P, D), resp, reg)
         # PbDlib records the log-likelihood of the model before this M-step.
         lower_bounds.append(float(log_norm.sum()) / N)  # the mean (np.mean's own sum)
         if verbose:
