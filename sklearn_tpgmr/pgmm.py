@@ -202,8 +202,9 @@ class MPGMM(RegressorMixin, BaseEstimator):
         chunk to a few megabytes, so that memory grows with the output only. Results do not
         depend on it.
     n_jobs : int, default=None
-        Parallel jobs over the chunks of queries in ``predict`` (joblib, threads by default).
-        ``None`` means 1 unless in a joblib context; ``-1`` uses all processors.
+        Parallel jobs over the chunks of queries in ``predict`` (joblib, threads by default);
+        ``-1`` uses all processors. ``None`` means 1 even inside a joblib context (the chunks
+        are too fine-grained to send to other workers).
 
     Attributes
     ----------
@@ -408,7 +409,7 @@ class MPGMM(RegressorMixin, BaseEstimator):
         if Q <= step:
             mean, cov = run(0)
             return (mean, cov) if return_cov else mean
-        if effective_n_jobs(self.n_jobs) == 1:
+        if self.n_jobs is None or effective_n_jobs(self.n_jobs) == 1:
             parts = map(run, starts)
         else:
             parts = Parallel(n_jobs=self.n_jobs, prefer="threads")(delayed(run)(i) for i in starts)

@@ -321,8 +321,9 @@ class TPGMR(RegressorMixin, BaseEstimator):
         Results do not depend on it.
     n_jobs : int, default=None
         Parallel jobs over the chunks of queries in ``predict`` (joblib, threads by default;
-        ``joblib.parallel_config`` selects another backend). ``None`` means 1 unless in a
-        joblib context; ``-1`` uses all processors.
+        ``joblib.parallel_config`` selects another backend); ``-1`` uses all processors.
+        ``None`` means 1 even inside a joblib context: the chunks are too fine-grained to be
+        sent to other workers, e.g. from within tasks that already run on a Dask cluster.
 
     Attributes
     ----------
@@ -535,7 +536,7 @@ class TPGMR(RegressorMixin, BaseEstimator):
             return self._fuse_moved(moved, times, weights, return_cov)
 
         starts = range(0, Q, step)
-        if effective_n_jobs(self.n_jobs) == 1:
+        if self.n_jobs is None or effective_n_jobs(self.n_jobs) == 1:
             parts = map(run, starts)
         else:
             parts = Parallel(n_jobs=self.n_jobs, prefer="threads")(delayed(run)(i) for i in starts)
@@ -709,8 +710,9 @@ class AlphaTPGMR(TPGMR):
         Results do not depend on it.
     n_jobs : int, default=None
         Parallel jobs over the chunks of queries in ``predict`` (joblib, threads by default;
-        ``joblib.parallel_config`` selects another backend). ``None`` means 1 unless in a
-        joblib context; ``-1`` uses all processors.
+        ``joblib.parallel_config`` selects another backend); ``-1`` uses all processors.
+        ``None`` means 1 even inside a joblib context: the chunks are too fine-grained to be
+        sent to other workers, e.g. from within tasks that already run on a Dask cluster.
 
     Attributes
     ----------

@@ -230,3 +230,30 @@ def test_mpgmm_chunks_and_jobs_do_not_change_the_numbers(reaching):
         assert_allclose(chunked_mean, mean, rtol=0, atol=1e-12)
         assert_allclose(chunked_cov, cov, rtol=0, atol=1e-12)
     assert {"batch_size", "n_jobs"} <= set(MPGMM().get_params())
+
+
+def test_n_jobs_none_stays_in_process_under_a_joblib_context(reaching, monkeypatch):
+    # The chunks are too fine-grained for other workers: n_jobs=None ignores a joblib context
+    # (e.g. predict inside tasks already running on a Dask cluster); an explicit n_jobs uses it.
+    from joblib import parallel_config
+
+    from sklearn_tpgmr import regression
+
+    X, F, _ = reaching
+    queries = random_frames(np.random.default_rng(13), (6, F.shape[1]), X.shape[2])
+    model = TPGMR(batch_size=2).fit(X, F)
+    expected = model.predict(queries)
+    calls = []
+    original = regression.Parallel
+
+    def parallel(*args, **kwargs):
+        calls.append(kwargs)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(regression, "Parallel", parallel)
+    with parallel_config(backend="threading", n_jobs=2):
+        assert_allclose(model.predict(queries), expected, rtol=0, atol=0)
+        assert calls == []
+        model.set_params(n_jobs=2)
+        assert_allclose(model.predict(queries), expected, rtol=0, atol=1e-12)
+        assert len(calls) == 1
