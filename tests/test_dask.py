@@ -71,7 +71,8 @@ def test_fitted_models_and_their_arguments_round_trip_through_cloudpickle(reachi
     task = (X, frames, reaching_estimators(reaching.times), neg_mean_euclidean_error_scorer)
     X2, frames2, estimators2, scorer2 = cloudpickle.loads(cloudpickle.dumps(task))
     assert np.array_equal(X2, X) and np.array_equal(frames2, frames)
-    assert repr(estimators2) == repr(reaching_estimators(reaching.times))
+    for name, estimator in reaching_estimators(reaching.times).items():
+        _assert_same(estimator.get_params(), estimators2[name].get_params(), name)
     fitted = models[1]
     assert scorer2(fitted, X, frames) == neg_mean_euclidean_error_scorer(fitted, X, frames)
 
@@ -100,7 +101,7 @@ def client():
 
 
 def _on_cluster(client, func):
-    """``func()`` under the Dask joblib backend, and the workers that ran its tasks."""
+    """``func()`` under the Dask joblib backend; asserts that its tasks ran on the workers."""
     from distributed import get_task_stream
 
     with joblib.parallel_config(backend="dask"), get_task_stream(client) as stream:
