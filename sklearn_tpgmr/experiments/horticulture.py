@@ -94,8 +94,8 @@ def _participant(recordings, targets, study, models, adapter):
     reference = tray_origins + offsets
     errors = {}
     # Participants are the parallel tasks: the plants are reproduced here, not re-split into tasks
-    # (under Dask, whose backend ignores n_jobs, a nested predict would send every chunk of
-    # plants back to the cluster as a task).
+    # (under Dask, whose backend sizes every call by the cluster, a model's own n_jobs would send
+    # every chunk of plants back to the cluster as a task).
     with parallel_config(backend="sequential"):
         for name, model in models.items():
             fitted = clone(model).fit(X, frames)
