@@ -22,6 +22,7 @@ from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import ThreadpoolController
 
 from . import _gaussian as G
+from ._base import DemonstrationTagsMixin
 from ._validation import check_demos, check_frames, check_n_components, check_times
 from .frames import to_local
 
@@ -506,7 +507,7 @@ def fit_on_demos(estimator, X, frames):
     return X, frames, data
 
 
-class TPGMM(DensityMixin, BaseEstimator):
+class TPGMM(DemonstrationTagsMixin, DensityMixin, BaseEstimator):
     """Task-parameterised Gaussian mixture model fitted by EM over frames.
 
     Each component has one prior and, in every frame, a Gaussian over ``[t, local x]``. The
@@ -674,11 +675,3 @@ class TPGMM(DensityMixin, BaseEstimator):
     def score(self, X, frames):
         """Average log-likelihood per point."""
         return float(np.mean(self.score_samples(X, frames)))
-
-    def __sklearn_tags__(self):
-        # Demonstrations are 3-D and the frames are required (passed where sklearn passes y).
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False
-        tags.input_tags.three_d_array = True
-        tags.target_tags.required = True
-        return tags

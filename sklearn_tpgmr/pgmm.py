@@ -10,17 +10,16 @@ import numbers
 import warnings
 
 import numpy as np
-from joblib import Parallel, delayed, effective_n_jobs
 from scipy.special import logsumexp
-from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.base import BaseEstimator, _fit_context
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
+from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
 from ._validation import check_demos, check_frames, check_n_components, check_times
 from .frames import split
-from .metrics import trajectory_rmse
 from .mixture import _MIN_ITER, TPGMM, fit_tpgmm, resolve_times
 
 __all__ = ["MPGMM", "task_parameter_vector"]
@@ -163,7 +162,7 @@ def _fit_pgmm(xi, omega, estimator):
     }
 
 
-class MPGMM(RegressorMixin, BaseEstimator):
+class MPGMM(TrajectoryRegressorMixin, BaseEstimator):
     """Parametric Gaussian mixture model with GMR on time (the paper's mPGMM baseline).
 
     A single mixture over ``[t, x]`` in global coordinates whose centres are linear in a vector
@@ -405,54 +404,10 @@ class MPGMM(RegressorMixin, BaseEstimator):
                 return_cov=return_cov,
             )
 
-        starts = range(0, Q, step)
         if Q <= step:
             mean, cov = run(0)
-            return (mean, cov) if return_cov else mean
-        if self.n_jobs is None or effective_n_jobs(self.n_jobs) == 1:
-            parts = map(run, starts)
         else:
-            parts = Parallel(n_jobs=self.n_jobs, prefer="threads")(delayed(run)(i) for i in starts)
-        d = self.n_features_in_
-        mean = np.empty((Q, T, d))
-        cov = np.empty((Q, T, d, d)) if return_cov else None
-        for start, (m, c) in zip(starts, parts, strict=True):
-            mean[start : start + step] = m
-            if return_cov:
-                cov[start : start + step] = c
-        return (mean, cov) if return_cov else mean
-
-    def score(self, X, frames):
-        """Negative trajectory RMSE of the reproductions for the demonstrations' own frames.
-
-        Parameters
-        ----------
-        X : array-like of shape (n_demos, n_steps, n_features)
-        frames : array-like of shape (n_demos, n_frames, n_features + 1, n_features + 1)
-
-        Returns
-        -------
-        score : float
-            ``-trajectory_rmse(X, self.predict(frames))``; larger is better.
-        """
-        check_is_fitted(self)
-        X = check_demos(X, n_features=self.n_features_in_)
-        if X.shape[1] != self.times_.shape[0]:
-            raise ValueError(
-                f"X has {X.shape[1]} steps, but the model was fitted on {self.times_.shape[0]}."
+            mean, cov = reproduce_in_chunks(
+                run, Q, step, self.n_jobs, (T, self.n_features_in_), return_cov
             )
-        frames = check_frames(
-            frames,
-            n_demos=X.shape[0],
-            n_steps=X.shape[1],
-            n_features=self.n_features_in_,
-            n_frames=self.n_frames_in_,
-        )
-        return -trajectory_rmse(X, self.predict(frames))
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False
-        tags.input_tags.three_d_array = True
-        tags.target_tags.required = True
-        return tags
+        return (mean, cov) if return_cov else mean

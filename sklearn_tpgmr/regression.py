@@ -14,13 +14,13 @@ import math
 import numbers
 
 import numpy as np
-from joblib import Parallel, delayed, effective_n_jobs
 from scipy.optimize import minimize_scalar
-from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.base import BaseEstimator, _fit_context
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
+from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
 from ._validation import (
     MAX_FRAME_CONDITION,
     check_demos,
@@ -29,7 +29,6 @@ from ._validation import (
     check_times,
 )
 from .frames import split
-from .metrics import trajectory_rmse
 from .mixture import TPGMM, fit_on_demos, regularization_scale
 from .relevance import (
     frame_relevance_weights,
@@ -276,7 +275,7 @@ def _fuse_gmr(moved, weights, return_cov):
     return mean, np.moveaxis(G.ldl_inv_soa(L), (0, 1), (-2, -1))
 
 
-class TPGMR(RegressorMixin, BaseEstimator):
+class TPGMR(TrajectoryRegressorMixin, BaseEstimator):
     """Task-parameterised Gaussian mixture regression (TP-GMR).
 
     Learns a TP-GMM from demonstrations seen in their task frames and reproduces trajectories for
@@ -535,19 +534,9 @@ class TPGMR(RegressorMixin, BaseEstimator):
             moved = self._move(frames[part], times, table, inv)
             return self._fuse_moved(moved, times, weights, return_cov)
 
-        starts = range(0, Q, step)
-        if self.n_jobs is None or effective_n_jobs(self.n_jobs) == 1:
-            parts = map(run, starts)
-        else:
-            parts = Parallel(n_jobs=self.n_jobs, prefer="threads")(delayed(run)(i) for i in starts)
-        d = self.n_features_in_
-        mean = np.empty((Q, times.shape[0], d))
-        cov = np.empty(mean.shape + (d,)) if return_cov else None
-        for start, (m, c) in zip(starts, parts, strict=True):
-            mean[start : start + step] = m
-            if return_cov:
-                cov[start : start + step] = c
-        return mean, cov
+        return reproduce_in_chunks(
+            run, Q, step, self.n_jobs, (times.shape[0], self.n_features_in_), return_cov
+        )
 
     def _check_query_frames(self, frames, n_steps):
         """``check_frames`` for predict, with a fast path for valid float arrays.
@@ -606,39 +595,6 @@ class TPGMR(RegressorMixin, BaseEstimator):
             weights = check_frame_weights(frame_weights, self.n_frames_in_, times.shape[0])
         mean, cov = self._reproduce(frames, times, weights, return_cov, inverse)
         return (mean, cov) if return_cov else mean
-
-    def score(self, X, frames):
-        """Negative trajectory RMSE of the reproductions for the demonstrations' own frames.
-
-        ``sqrt`` of the mean over steps of the squared Euclidean error, averaged over
-        demonstrations; larger is better, so ``cross_val_score(TPGMR(), X, frames,
-        cv=LeaveOneOut())`` runs the paper's leave-one-out protocol.
-
-        Parameters
-        ----------
-        X : array-like of shape (n_demos, n_steps, n_features)
-        frames : array-like of shape (n_demos, n_frames, n_features + 1, n_features + 1)
-
-        Returns
-        -------
-        score : float
-        """
-        check_is_fitted(self)
-        X = check_demos(X, n_features=self.n_features_in_)
-        if X.shape[1] != self.times_.shape[0]:
-            raise ValueError(
-                f"X has {X.shape[1]} steps, but the model reproduces {self.times_.shape[0]} "
-                "(its times_); score needs demonstrations sampled at the fitted time stamps."
-            )
-        frames = check_frames(frames, n_demos=X.shape[0], n_steps=X.shape[1])
-        return -trajectory_rmse(X, self.predict(frames))
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False
-        tags.input_tags.three_d_array = True
-        tags.target_tags.required = True
-        return tags
 
 
 class AlphaTPGMR(TPGMR):

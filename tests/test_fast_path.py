@@ -237,20 +237,20 @@ def test_n_jobs_none_stays_in_process_under_a_joblib_context(reaching, monkeypat
     # (e.g. predict inside tasks already running on a Dask cluster); an explicit n_jobs uses it.
     from joblib import parallel_config
 
-    from sklearn_tpgmr import regression
+    from sklearn_tpgmr import _base
 
     X, F, _ = reaching
     queries = random_frames(np.random.default_rng(13), (6, F.shape[1]), X.shape[2])
     model = TPGMR(batch_size=2).fit(X, F)
     expected = model.predict(queries)
     calls = []
-    original = regression.Parallel
+    original = _base.Parallel
 
     def parallel(*args, **kwargs):
         calls.append(kwargs)
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(regression, "Parallel", parallel)
+    monkeypatch.setattr(_base, "Parallel", parallel)
     with parallel_config(backend="threading", n_jobs=2):
         assert_allclose(model.predict(queries), expected, rtol=0, atol=0)
         assert calls == []

@@ -321,7 +321,7 @@ def test_bad_predict_and_score_input(linear):
     rotated = from_affine(planar_rotation(0.3), [[0.0, 0.0], [1.0, 0.0]])[None]
     with pytest.raises(ValueError, match="times must be strictly increasing"):
         model.predict(rotated, times=times[::-1])
-    with pytest.raises(ValueError, match="X has 45 steps, but the model was fitted on 90"):
+    with pytest.raises(ValueError, match="X has 45 steps, but the model reproduces 90"):
         model.score(X[:, :45], frames)
     with pytest.raises(ValueError, match="frames has 4 entries along axis 0, but X has 5"):
         model.score(X, frames[:4])

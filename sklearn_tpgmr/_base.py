@@ -1,0 +1,81 @@
+"""What every trajectory model of the package shares: 3-D input tags, the score, chunked predict."""
+
+import numpy as np
+from joblib import Parallel, delayed, effective_n_jobs
+from sklearn.base import RegressorMixin
+from sklearn.utils.validation import check_is_fitted
+
+from ._validation import check_demos, check_frames
+from .metrics import trajectory_rmse
+
+
+class DemonstrationTagsMixin:
+    """Tags of estimators fitted on 3-D demonstrations with the frames passed where ``y`` goes."""
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False
+        tags.input_tags.three_d_array = True
+        tags.target_tags.required = True
+        return tags
+
+
+class TrajectoryRegressorMixin(DemonstrationTagsMixin, RegressorMixin):
+    """``score`` as minus the trajectory RMSE of the reproductions (the paper's protocol)."""
+
+    def score(self, X, frames):
+        """Negative trajectory RMSE of the reproductions for the demonstrations' own frames.
+
+        ``sqrt`` of the mean over steps of the squared Euclidean error, averaged over
+        demonstrations; larger is better, so ``cross_val_score(model, X, frames,
+        cv=LeaveOneOut())`` runs the paper's leave-one-out protocol.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_demos, n_steps, n_features)
+            Demonstrations sampled at the fitted time stamps ``times_``.
+        frames : array-like of shape (n_demos, n_frames, n_features + 1, n_features + 1)
+            Their frames (or time-varying frames).
+
+        Returns
+        -------
+        score : float
+            ``-trajectory_rmse(X, self.predict(frames))``.
+        """
+        check_is_fitted(self)
+        X = check_demos(X, n_features=self.n_features_in_)
+        if X.shape[1] != self.times_.shape[0]:
+            raise ValueError(
+                f"X has {X.shape[1]} steps, but the model reproduces {self.times_.shape[0]} "
+                "(its times_); score needs demonstrations sampled at the fitted time stamps."
+            )
+        frames = check_frames(
+            frames,
+            n_demos=X.shape[0],
+            n_steps=X.shape[1],
+            n_features=self.n_features_in_,
+            n_frames=self.n_frames_in_,
+        )
+        return -trajectory_rmse(X, self.predict(frames))
+
+
+def reproduce_in_chunks(run, n_queries, step, n_jobs, out_shape, return_cov):
+    """Call ``run(start)`` on query chunks ``[start, start + step)`` and assemble the results.
+
+    ``run`` returns ``(mean, cov)`` for its chunk; chunks run through joblib threads when
+    ``n_jobs`` asks for more than one (``None`` keeps them in this process, even inside a joblib
+    context: they are too fine-grained to send to other workers).
+    """
+    starts = range(0, n_queries, step)
+    if n_jobs is None or effective_n_jobs(n_jobs) == 1:
+        parts = map(run, starts)
+    else:
+        parts = Parallel(n_jobs=n_jobs, prefer="threads")(delayed(run)(i) for i in starts)
+    n_steps, d = out_shape
+    mean = np.empty((n_queries, n_steps, d))
+    cov = np.empty((n_queries, n_steps, d, d)) if return_cov else None
+    for start, (m, c) in zip(starts, parts, strict=True):
+        mean[start : start + step] = m
+        if return_cov:
+            cov[start : start + step] = c
+    return mean, cov
