@@ -179,7 +179,7 @@ def _unreadable_recording(recordings):
     Read once before the experiment starts, so that a truncated, empty or binary file stops the
     command with the reader's message (which names the file) rather than a traceback midway.
     """
-    from .adapters.sawyer import read_recording
+    from .adapters import read_recording
 
     for participant in recordings:
         for recording in participant:

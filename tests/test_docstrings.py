@@ -321,4 +321,4 @@ def test_rule_catches_gaps():
         "method or property method has no summary",
     ]
     assert constant_gaps({"a fresh": "dict"}) == ["no #: documentation comment on its assignment"]
-    assert constant_gaps(sklearn_tpgmr.adapters.sawyer.PLAIN_COLUMNS) == []
+    assert constant_gaps(sklearn_tpgmr.adapters.recordings.PLAIN_COLUMNS) == []

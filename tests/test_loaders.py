@@ -18,7 +18,7 @@ from scipy.io import savemat
 import sklearn_tpgmr
 from sklearn_tpgmr import SawyerTrajectoryAdapter
 from sklearn_tpgmr.__main__ import main
-from sklearn_tpgmr.adapters.sawyer import read_recording, write_recording
+from sklearn_tpgmr.adapters import read_recording, write_recording
 from sklearn_tpgmr.datasets import load_pbdlib, make_horticulture
 
 PACKAGE = str(Path(sklearn_tpgmr.__file__).parent)

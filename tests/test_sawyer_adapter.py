@@ -8,17 +8,16 @@ from scipy.spatial.transform import Rotation, Slerp
 from sklearn.base import clone
 
 from sklearn_tpgmr import SawyerTrajectoryAdapter
-from sklearn_tpgmr.adapters.sawyer import (
+from sklearn_tpgmr.adapters.recordings import (
     ENDPOINT_STATE_DEFINITION,
     ENDPOINT_STATE_TYPE,
     ENDPOINT_TOPIC,
-    continuous_rotvec,
-    critical_points,
-    quaternions_from_rotvec,
     read_recording,
     write_recording,
 )
+from sklearn_tpgmr.adapters.rotations import continuous_rotvec, quaternions_from_rotvec
 from sklearn_tpgmr.frames import split
+from sklearn_tpgmr.metrics import critical_points
 
 T0_NS = 1_700_000_000_123_456_789  # a realistic ROS time stamp (ns)
 

@@ -1,5 +1,13 @@
-"""Adapters between robot recordings and the estimators' state trajectories."""
+"""Adapters between robot recordings and the estimators' state trajectories.
 
-from .sawyer import SawyerTrajectoryAdapter, critical_points, read_recording, write_recording
+- :mod:`~sklearn_tpgmr.adapters.sawyer`: :class:`SawyerTrajectoryAdapter`, the transformer;
+- :mod:`~sklearn_tpgmr.adapters.recordings`: reading one recording from any source (CSV logs,
+  ROS bags, arrays, dicts) and writing one back; the log readers behind it are private modules
+  (``_csv``, ``_bags``, ``_hand``);
+- :mod:`~sklearn_tpgmr.adapters.rotations`: continuous rotation vectors and quaternions.
+"""
 
-__all__ = ["SawyerTrajectoryAdapter", "critical_points", "read_recording", "write_recording"]
+from .recordings import read_recording, write_recording
+from .sawyer import SawyerTrajectoryAdapter
+
+__all__ = ["SawyerTrajectoryAdapter", "read_recording", "write_recording"]

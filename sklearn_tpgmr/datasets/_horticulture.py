@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 from sklearn.utils import Bunch, check_random_state
 
 from .._validation import check_positive_int
-from ..adapters.sawyer import PLAIN_COLUMNS, write_recording
+from ..adapters.recordings import PLAIN_COLUMNS, write_recording
 
 __all__ = ["make_horticulture", "load_horticulture"]
 

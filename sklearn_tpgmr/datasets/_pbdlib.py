@@ -28,6 +28,58 @@ def _numbers(path, value, what):
         ) from None
 
 
+def _read_demos(path):
+    """The items of the file's struct array ``s``."""
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file.")
+    try:
+        mat = loadmat(path, squeeze_me=True, struct_as_record=False)
+    except Exception as exc:  # scipy raises several types for corrupt files
+        raise ValueError(f"{path} could not be read as a MATLAB .mat file: {exc}") from None
+    if "s" not in mat:
+        raise _layout_error(path, f"no variable 's'; found {sorted(k for k in mat if k[0] != '_')}")
+    return np.atleast_1d(mat["s"])
+
+
+def _frame(path, p, d, j, m):
+    """One frame ``(A, b)`` of a demonstration as a homogeneous matrix, without the time row."""
+    A = np.atleast_2d(_numbers(path, getattr(p, "A", np.nan), f"A of frame {j}"))
+    b = np.atleast_1d(_numbers(path, getattr(p, "b", np.nan), f"b of frame {j}"))
+    if A.shape == (d + 1, d + 1) and b.shape == (d + 1,):
+        A, b = A[1:, 1:], b[1:]  # drop the time row (Data02 layout)
+    if A.shape != (d, d) or b.shape != (d,):
+        raise _layout_error(path, f"frame {j} of demonstration {m} has A {A.shape} and b {b.shape}")
+    return from_affine(A, b)
+
+
+def _demo_steps(path, demo, m):
+    """``Data0`` (rows t, x1, ..., xd) and the frames of demonstration ``m``."""
+    if not hasattr(demo, "Data0") or not hasattr(demo, "p"):
+        raise _layout_error(path, f"demonstration {m} lacks 'Data0' or 'p'")
+    data0 = _numbers(path, demo.Data0, f"Data0 of demonstration {m}")
+    if data0.ndim != 2 or data0.shape[0] < 2:
+        raise _layout_error(path, f"Data0 of demonstration {m} has shape {data0.shape}")
+    d = data0.shape[0] - 1
+    return data0, [_frame(path, p, d, j, m) for j, p in enumerate(np.atleast_1d(demo.p))]
+
+
+def _stack(path, steps):
+    """Demonstrations ``(n, T, d)``, frames ``(n, P, d+1, d+1)`` and the first time row."""
+    if not steps:
+        raise _layout_error(path, "its struct array 's' is empty")
+    times = steps[0][0][0]
+    if any(data0.shape[1] != times.shape[0] for data0, _ in steps):
+        raise _layout_error(path, "demonstrations have different numbers of steps")
+    try:
+        frames = np.asarray([demo_frames for _, demo_frames in steps])
+    except ValueError:
+        raise _layout_error(path, "demonstrations have different numbers of frames") from None
+    X = np.asarray([data0[1:].T for data0, _ in steps])
+    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(frames))):
+        raise ValueError(f"{path} holds NaN or inf values.")
+    return X, frames, times
+
+
 def load_pbdlib(path):
     """Load a PbDlib reaching data file into demonstrations, frames and time stamps.
 
@@ -69,47 +121,9 @@ def load_pbdlib(path):
     ((2, 200, 2), (2, 2, 3, 3), 2.0)
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file.")
-    try:
-        mat = loadmat(path, squeeze_me=True, struct_as_record=False)
-    except Exception as exc:  # scipy raises several types for corrupt files
-        raise ValueError(f"{path} could not be read as a MATLAB .mat file: {exc}") from None
-    if "s" not in mat:
-        raise _layout_error(path, f"no variable 's'; found {sorted(k for k in mat if k[0] != '_')}")
-    demos = np.atleast_1d(mat["s"])
-    X, frames, times = [], [], None
-    for m, demo in enumerate(demos):
-        if not hasattr(demo, "Data0") or not hasattr(demo, "p"):
-            raise _layout_error(path, f"demonstration {m} lacks 'Data0' or 'p'")
-        data0 = _numbers(path, demo.Data0, f"Data0 of demonstration {m}")
-        if data0.ndim != 2 or data0.shape[0] < 2:
-            raise _layout_error(path, f"Data0 of demonstration {m} has shape {data0.shape}")
-        d = data0.shape[0] - 1
-        demo_frames = []
-        for j, p in enumerate(np.atleast_1d(demo.p)):
-            A = np.atleast_2d(_numbers(path, getattr(p, "A", np.nan), f"A of frame {j}"))
-            b = np.atleast_1d(_numbers(path, getattr(p, "b", np.nan), f"b of frame {j}"))
-            if A.shape == (d + 1, d + 1) and b.shape == (d + 1,):
-                A, b = A[1:, 1:], b[1:]  # drop the time row (Data02 layout)
-            if A.shape != (d, d) or b.shape != (d,):
-                raise _layout_error(
-                    path, f"frame {j} of demonstration {m} has A {A.shape} and b {b.shape}"
-                )
-            demo_frames.append(from_affine(A, b))
-        if times is None:
-            times = data0[0]
-        elif data0.shape[1] != times.shape[0]:
-            raise _layout_error(path, "demonstrations have different numbers of steps")
-        X.append(data0[1:].T)
-        frames.append(demo_frames)
-    try:
-        frames = np.asarray(frames)
-    except ValueError:
-        raise _layout_error(path, "demonstrations have different numbers of frames") from None
-    X = np.asarray(X)
-    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(frames))):
-        raise ValueError(f"{path} holds NaN or inf values.")
+    demos = _read_demos(path)
+    steps = [_demo_steps(path, demo, m) for m, demo in enumerate(demos)]
+    X, frames, times = _stack(path, steps)
     try:  # what every estimator will require of them, said now with the file's name
         X = check_demos(X, name="the demonstrations (Data0)")
         frames = check_frames(frames, name="the frames (A, b)", n_demos=X.shape[0])
