@@ -26,7 +26,7 @@ from ._base import DemonstrationTagsMixin
 from ._validation import check_demos, check_frames, check_n_components, check_times
 from .frames import to_local
 
-__all__ = ["TPGMM", "fit_on_demos", "local_data"]
+__all__ = ["TPGMM", "local_data"]
 
 # PbDlib runs at least this many EM iterations before testing convergence (nbMinSteps).
 _MIN_ITER = 5
@@ -422,7 +422,7 @@ def fit_tpgmm(
             f"log-likelihood {lower_bounds[-1] - lower_bounds[-2]:.3g} >= tol={tol}). Increase "
             "max_iter or tol.",
             ConvergenceWarning,
-            stacklevel=5,  # fit_tpgmm <- fit_on_demos <- fit <- _fit_context <- caller
+            stacklevel=5,  # fit_tpgmm <- _fit_mixture <- fit <- _fit_context <- caller
         )
     return {
         "weights": weights,
@@ -443,71 +443,56 @@ def resolve_times(times, n_steps):
     return check_times(times, n_steps).copy()
 
 
-def fit_on_demos(estimator, X, frames):
-    """Validate demos and frames, run EM with the estimator's parameters, store fitted arrays.
+class TPGMMFitMixin:
+    """EM on demonstrations with the estimator's own TP-GMM parameters, for every estimator
+    built on a TP-GMM (:class:`TPGMM`, :class:`~sklearn_tpgmr.TPGMR`,
+    :class:`~sklearn_tpgmr.AlphaTPGMR`).
 
-    Shared by every estimator built on a TP-GMM; returns the validated ``X``, ``frames`` and the
-    local data.
-
-    Parameters
-    ----------
-    estimator : estimator
-        Has :class:`TPGMM`'s parameters (``n_components``, ``times``, ``init_params``,
-        ``reg_covar``, ``reg_covar_scale``, ``tol``, ``max_iter``, ``random_state``,
-        ``verbose``). Modified in place: ``times_``, ``reg_covar_``, the mixture (``weights_``,
-        ``means_``, ``covariances_``), the EM diagnostics (``converged_``, ``n_iter_``,
-        ``lower_bound_``, ``lower_bounds_``), ``n_features_in_`` and ``n_frames_in_`` are set.
-    X : array-like of shape (n_demos, n_steps, n_features)
-        Demonstrations.
-    frames : array-like of shape (n_demos, n_frames, n_features + 1, n_features + 1)
-        Their frames, or time-varying ones ``(n_demos, n_steps, n_frames, ...)``.
-
-    Returns
-    -------
-    X : ndarray of shape (n_demos, n_steps, n_features)
-        The validated demonstrations.
-    frames : ndarray
-        The validated frames.
-    data : ndarray of shape (n_demos * n_steps, n_frames, n_features + 1)
-        The local data EM ran on (:func:`local_data`).
-
-    Examples
-    --------
-    >>> from sklearn_tpgmr import TPGMM
-    >>> from sklearn_tpgmr.datasets import make_reaching
-    >>> from sklearn_tpgmr.mixture import fit_on_demos
-    >>> data = make_reaching(n_demos=3, n_steps=50, random_state=0)
-    >>> model = TPGMM(n_components=2)
-    >>> X, frames, local = fit_on_demos(model, data.X, data.frames)
-    >>> local.shape, model.means_.shape, model.n_frames_in_
-    ((150, 2, 3), (2, 2, 3), 2)
+    The estimator has :class:`TPGMM`'s parameters (``n_components``, ``times``,
+    ``init_params``, ``reg_covar``, ``reg_covar_scale``, ``tol``, ``max_iter``,
+    ``random_state``, ``verbose``).
     """
-    X = check_demos(X)
-    n_demos, n_steps, d = X.shape
-    frames = check_frames(frames, n_demos=n_demos, n_steps=n_steps, n_features=d)
-    estimator.times_ = resolve_times(estimator.times, n_steps)
-    data = local_data(X, frames, estimator.times_)
-    scale = regularization_scale(data, estimator.reg_covar_scale)
-    estimator.reg_covar_ = estimator.reg_covar * scale
-    with _em_blas_threads(data.size * estimator.n_components):
-        fitted = fit_tpgmm(
-            data,
-            n_components=estimator.n_components,
-            init_params=estimator.init_params,
-            reg_covar=estimator.reg_covar_,
-            tol=estimator.tol,
-            max_iter=estimator.max_iter,
-            random_state=estimator.random_state,
-            verbose=estimator.verbose,
-        )
-    for key, value in fitted.items():
-        setattr(estimator, key + "_", value)
-    estimator.n_features_in_ = d
-    estimator.n_frames_in_ = frames.shape[-3]
-    return X, frames, data
+
+    def _fit_mixture(self, X, frames):
+        """Validate the frames, run EM on validated demonstrations ``X``, set the fitted mixture.
+
+        Sets ``times_``, ``reg_covar_``, the mixture (``weights_``, ``means_``,
+        ``covariances_``), the EM diagnostics (``converged_``, ``n_iter_``, ``lower_bound_``,
+        ``lower_bounds_``), ``n_features_in_`` and ``n_frames_in_``; returns the validated
+        frames and the local data EM ran on (:func:`local_data`, ``(n_demos * n_steps,
+        n_frames, n_features + 1)``).
+        """
+        n_demos, n_steps, d = X.shape
+        frames = check_frames(frames, n_demos=n_demos, n_steps=n_steps, n_features=d)
+        times = resolve_times(self.times, n_steps)
+        data = local_data(X, frames, times)
+        reg_covar = self.reg_covar * regularization_scale(data, self.reg_covar_scale)
+        with _em_blas_threads(data.size * self.n_components):
+            fitted = fit_tpgmm(
+                data,
+                n_components=self.n_components,
+                init_params=self.init_params,
+                reg_covar=reg_covar,
+                tol=self.tol,
+                max_iter=self.max_iter,
+                random_state=self.random_state,
+                verbose=self.verbose,
+            )
+        self.times_ = times
+        self.reg_covar_ = reg_covar
+        self.weights_ = fitted["weights"]
+        self.means_ = fitted["means"]
+        self.covariances_ = fitted["covariances"]
+        self.converged_ = fitted["converged"]
+        self.n_iter_ = fitted["n_iter"]
+        self.lower_bound_ = fitted["lower_bound"]
+        self.lower_bounds_ = fitted["lower_bounds"]
+        self.n_features_in_ = d
+        self.n_frames_in_ = frames.shape[-3]
+        return frames, data
 
 
-class TPGMM(DemonstrationTagsMixin, DensityMixin, BaseEstimator):
+class TPGMM(TPGMMFitMixin, DemonstrationTagsMixin, DensityMixin, BaseEstimator):
     """Task-parameterised Gaussian mixture model fitted by EM over frames.
 
     Each component has one prior and, in every frame, a Gaussian over ``[t, local x]``. The
@@ -649,7 +634,7 @@ class TPGMM(DemonstrationTagsMixin, DensityMixin, BaseEstimator):
         -------
         self : TPGMM
         """
-        fit_on_demos(self, X, frames)
+        self._fit_mixture(check_demos(X), frames)
         return self
 
     def score_samples(self, X, frames):

@@ -10,7 +10,6 @@ Two fusion orders are offered (see the user guide):
 Both accept per-step frame weights, applied by scaling precisions (paper eq. 5).
 """
 
-import math
 import numbers
 
 import numpy as np
@@ -19,8 +18,8 @@ from sklearn.base import BaseEstimator, _fit_context
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
-from . import _gaussian as G
 from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
+from ._fusion import FUSIONS, checked_inverse, frame_maps
 from ._validation import (
     MAX_FRAME_CONDITION,
     check_demos,
@@ -28,8 +27,7 @@ from ._validation import (
     check_frames,
     check_times,
 )
-from .frames import split
-from .mixture import TPGMM, fit_on_demos, regularization_scale
+from .mixture import TPGMM, TPGMMFitMixin, regularization_scale
 from .relevance import (
     frame_relevance_weights,
     log_relevance,
@@ -44,238 +42,7 @@ __all__ = ["TPGMR", "AlphaTPGMR"]
 _CHUNK_DOUBLES = 2**17
 
 
-def _inverse_frames(frames, det=None):
-    """``B = A^{-1}`` and ``c = A^{-1} b`` of validated homogeneous frames ``(..., d+1, d+1)``.
-
-    ``det``: the determinants of the ``A`` when already computed (2 x 2 only).
-    """
-    A, b = split(frames)
-    if A.shape[-1] == 2:
-        # The adjugate: a handful of element-wise operations instead of a batched LAPACK call.
-        if det is None:
-            det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
-        B = np.swapaxes(A[..., ::-1, ::-1], -1, -2) / det[..., None, None]  # [[d, b], [c, a]]
-        B[..., 0, 1] *= -1.0
-        B[..., 1, 0] *= -1.0
-    else:
-        B = np.linalg.inv(A)
-    return B, (B @ b[..., None])[..., 0]
-
-
-def _checked_inverse(frames, limit):
-    """:func:`_inverse_frames` if ``||A||_F ||A^{-1}||_F < limit`` (a bound on cond_2) for every
-    frame, else None."""
-    A = frames[..., :-1, :-1]
-    norm2 = np.einsum("...ij,...ij->...", A, A)
-    if not (norm2 > 1e-200).all():
-        return None
-    if A.shape[-1] == 2:
-        # For 2 x 2 matrices ||A^{-1}||_F = ||A||_F / |det A|.
-        det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
-        if not (norm2 < limit * np.abs(det)).all():
-            return None
-        return _inverse_frames(frames, det)
-    with np.errstate(all="ignore"):
-        try:
-            inverse = _inverse_frames(frames)
-        except np.linalg.LinAlgError:
-            return None
-        if not (norm2 * np.einsum("...ij,...ij->...", inverse[0], inverse[0]) < limit**2).all():
-            return None
-    return inverse
-
-
-# Reproduction works on the precision form of the Gaussians, with the entries of the small
-# matrices as separate arrays (see ``_gaussian.ldl_soa``). Moving a Gaussian by a frame is
-# linear in its precision Λ and information vector η = Λ μ, so it is a matrix product of the
-# model's parameters (computed once at fit) with coefficients built from the frame alone.
-#
-# fusion="product": a component in one frame over [t, x] is held as
-#   θ = [Λ_tt, η_t, vec(Λ_xx) (d*d, row-major), then (η_x[a], Λ_xt[a]) for a = 0 .. d-1];
-# with B = A^{-1} and c = B b, the moved component (precision Ã^{-T} Λ Ã^{-1}, Ã = diag(1, A))
-# has Λ'_tt = Λ_tt, η'_t = η_t + Λ_tx c, Λ'_xx = B^T Λ_xx B, η'_x = B^T (η_x + Λ_xx c) and
-# Λ'_xt = B^T Λ_xt. Conditioning on t needs no inverse of the joint precision: with
-# [u, v] = Λ_xx^{-1} [η_x, Λ_xt], the conditional mean is u - v t, its covariance Λ_xx^{-1}, and
-# the time marginal has precision s = Λ_tt - Λ_tx v and mean (η_t - Λ_tx u) / s.
-#
-# fusion="gmr": each frame's GMR output at a step is held as [vec(Π) (d*d), n = Π m (d)]; the
-# moved one is [vec(B^T Π B), B^T (n + Π c)].
-
-
-def _product_parameters(precisions, means):
-    """θ of every component in every frame, ``(P, 2 + d*d + 2*d, K)``."""
-    K, P, D = means.shape
-    d = D - 1
-    n = 2 + d * d
-    prec = np.transpose(precisions, (1, 2, 3, 0))  # (P, D, D, K)
-    eta = np.einsum("kpij,kpj->pik", precisions, means)  # (P, D, K)
-    theta = np.empty((P, n + 2 * d, K))
-    theta[:, 0] = prec[:, 0, 0]
-    theta[:, 1] = eta[:, 0]
-    theta[:, 2:n] = prec[:, 1:, 1:].reshape(P, d * d, K)
-    theta[:, n::2] = eta[:, 1:]
-    theta[:, n + 1 :: 2] = prec[:, 1:, 0]
-    return theta
-
-
-def _product_coefficients(B, c):
-    """Linear maps ``θ -> θ'`` of components moved by frames, ``(..., E, E)`` from B, c."""
-    d = B.shape[-1]
-    n = 2 + d * d
-    lead = B.shape[:-2]
-    Bt = np.swapaxes(B, -1, -2)
-    C = np.zeros(lead + (n + 2 * d, n + 2 * d))
-    C[..., 0, 0] = 1.0
-    C[..., 1, 1] = 1.0
-    C[..., 1, n + 1 :: 2] = c
-    C[..., 2:n, 2:n] = np.einsum("...ca,...eb->...abce", B, B).reshape(lead + (d * d, d * d))
-    C[..., n::2, n::2] = Bt
-    C[..., n::2, 2:n] = (Bt[..., :, :, None] * c[..., None, None, :]).reshape(lead + (d, d * d))
-    C[..., n + 1 :: 2, n + 1 :: 2] = Bt
-    return C
-
-
-def _gmr_coefficients(B, c):
-    """Linear maps of frame GMR outputs moved by frames, ``(Q, S, E, P, E)`` from (Q, S, P, ...)."""
-    d = B.shape[-1]
-    n = d * d
-    Q, S, P = B.shape[:3]
-    C = np.zeros((Q, S, n + d, P, n + d))
-    C[:, :, :n, :, :n] = np.einsum("...pca,...peb->...abpce", B, B).reshape(Q, S, n, P, n)
-    C[:, :, n:, :, n:] = np.einsum("...pca->...apc", B)
-    C[:, :, n:, :, :n] = np.einsum("...pca,...pe->...apce", B, c).reshape(Q, S, d, P, n)
-    return C
-
-
-def _time_basis(times):
-    """The middle ``t0`` of the stamps and ``[1, tc, tc^2]`` with ``tc = t - t0``, ``(3, T)``."""
-    t0 = 0.5 * (times[0] + times[-1])
-    tc = times - t0
-    return t0, np.stack([np.ones_like(tc), tc, tc * tc])
-
-
-def _fuse_product(moved, log_weights, time_basis, weights, return_cov):
-    """Weighted product over frames of moved components, then GMR on time (fusion="product").
-
-    Parameters
-    ----------
-    moved : ndarray of shape (P, E, Q, S, K)
-        Parameters θ of the components moved by the frames (S = 1 for static frames).
-    log_weights : ndarray of shape (K,)
-    time_basis : tuple
-        :func:`_time_basis` of the time stamps.
-    weights : ndarray of shape (S_w, P) or None
-        Precision scales of the frames, static (S_w = 1) or per step.
-    return_cov : bool
-
-    Returns
-    -------
-    mean : ndarray of shape (Q, T, d)
-        (A view; the caller copies it into its output.)
-    cov : ndarray of shape (Q, T, d, d) or None
-    """
-    P, E, Q, S, K = moved.shape
-    d = math.isqrt(E - 1) - 1  # E = 2 + d * d + 2 * d
-    n = 2 + d * d
-    t0, basis = time_basis
-    T = basis.shape[1]
-    if S == 1:
-        flat = moved.reshape(P, E * Q * K)
-        fused = flat.sum(axis=0)[:, None] if weights is None else flat.T @ weights.T
-        fused = fused.reshape(E, Q, K, -1)
-    else:
-        w = np.ones((1, P)) if weights is None else weights
-        fused = np.einsum("peqtk,tp->eqkt", moved, np.broadcast_to(w, (S, P)))
-    static = fused.shape[-1] == 1
-    if static:
-        fused = fused[..., 0]  # (E, Q, K): one Gaussian per component and query
-    L = G.ldl_soa(fused[2:n].reshape((d, d) + fused.shape[1:]), "product precision")
-    rhs = fused[n:].reshape((d, 2) + fused.shape[1:])  # rhs[a] = (η_x[a], Λ_xt[a])
-    x = G.ldl_solve_soa(L, rhs)
-    u, v = x[:, 0], x[:, 1]  # Λ_xx^{-1} η_x and Λ_xx^{-1} Λ_xt, (d, Q, K[, T])
-    lam_xt = rhs[:, 1]
-    schur = fused[0] - (lam_xt * v).sum(axis=0)  # precision of the time marginal
-    if not (schur > 0).all():
-        raise ValueError(
-            "a product precision matrix is not symmetric positive definite; increase reg_covar, "
-            "or check for duplicated or constant features."
-        )
-    mu = fused[1] - (lam_xt * u).sum(axis=0)
-    mu /= schur  # the time mean of every component, (Q, K[, T])
-    if static:
-        # Time measured from the middle of the stamps (tc) keeps the quadratic below well scaled:
-        # log r_k(t) = c - s/2 (tc - mu)^2 is a quadratic in tc, one matrix product for all steps.
-        mu -= t0
-        u = u - v * t0  # the conditional mean of component k is u_k - v_k * tc
-        tt = basis[1]
-        c = log_weights + 0.5 * np.log(schur)
-        hs = 0.5 * schur
-        coef = np.empty((Q, K, 3))
-        coef[..., 0] = c - hs * mu * mu
-        coef[..., 1] = 2.0 * hs * mu
-        coef[..., 2] = -hs
-        log_r = (coef.reshape(Q * K, 3) @ basis).reshape(Q, K, T)
-    else:
-        # One Gaussian per component and step: element-wise, in place where possible.
-        tt = basis[1] + t0  # the time stamps; the conditional mean is u_k - v_k * t
-        z2 = np.subtract(tt, mu, out=mu)
-        z2 *= z2
-        z2 *= schur
-        log_r = np.log(schur)
-        log_r -= z2
-        log_r *= 0.5
-        log_r += log_weights[:, None]
-    log_r -= log_r.max(axis=1, keepdims=True)
-    e = np.exp(log_r, out=log_r)  # unnormalised responsibilities (Q, K, T)
-    den = e.sum(axis=1)
-    if static:
-        uv = np.concatenate([u, v]).transpose(1, 0, 2)  # (Q, 2d, K)
-        num = np.matmul(uv, e)  # (Q, 2d, T)
-        mean = ((num[:, :d] - tt * num[:, d:]) / den[:, None]).transpose(1, 0, 2)  # (d, Q, T)
-    else:
-        mean = np.empty((d, Q, T))
-        for a in range(d):
-            m = v[a] * tt
-            np.subtract(u[a], m, out=m)
-            m *= e
-            np.divide(m.sum(axis=1), den, out=mean[a])
-    cov = None
-    if return_cov:
-        cov_k = G.ldl_inv_soa(L)  # (d, d, Q, K[, T])
-        if static:
-            u, v, cov_k = u[..., None], v[..., None], cov_k[..., None]
-        r = e / den[:, None]
-        dev = (u - v * tt) - mean[:, :, None]  # (d, Q, K, T)
-        cov = np.empty((Q, T, d, d))
-        for a in range(d):
-            for b in range(a + 1):
-                cov[:, :, a, b] = (r * (cov_k[a, b] + dev[a] * dev[b])).sum(axis=1)
-                cov[:, :, b, a] = cov[:, :, a, b]
-    return mean.transpose(1, 2, 0), cov
-
-
-def _fuse_gmr(moved, weights, return_cov):
-    """Weighted product over frames of the frames' moved GMR outputs (fusion="gmr")."""
-    C, table = moved  # (Q, S, E, P, E), (P, E, T)
-    Q, S, E, P = C.shape[:4]
-    T = table.shape[-1]
-    d = int(round((np.sqrt(4 * E + 1) - 1) / 2))
-    n = d * d
-    if weights is not None:
-        table = table * weights.T[:, None, :]
-    if S == 1:
-        fused = (C.reshape(Q * E, P * E) @ table.reshape(P * E, T)).reshape(Q, E, T)
-    else:
-        fused = np.einsum("qtepf,pft->qet", C, table)
-    F = np.moveaxis(fused, 1, 0)  # (E, Q, T)
-    L = G.ldl_soa(F[:n].reshape((d, d) + F.shape[1:]), "product precision")
-    mean = np.moveaxis(G.ldl_solve_soa(L, F[n:]), 0, -1)
-    if not return_cov:
-        return mean, None
-    return mean, np.moveaxis(G.ldl_inv_soa(L), (0, 1), (-2, -1))
-
-
-class TPGMR(TrajectoryRegressorMixin, BaseEstimator):
+class TPGMR(TPGMMFitMixin, TrajectoryRegressorMixin, BaseEstimator):
     """Task-parameterised Gaussian mixture regression (TP-GMR).
 
     Learns a TP-GMM from demonstrations seen in their task frames and reproduces trajectories for
@@ -425,114 +192,67 @@ class TPGMR(TrajectoryRegressorMixin, BaseEstimator):
         self : TPGMR
             The fitted estimator.
         """
-        X, frames, data = fit_on_demos(self, X, frames)
-        self._prepare_reproduction()
+        X = check_demos(X)
+        self._check_fit_data(X)
+        frames, data = self._fit_mixture(X, frames)
+        self._reproduction_ = FUSIONS[self.fusion].prepare(
+            self.weights_, self.means_, self.covariances_, self.reg_covar_, self.times_
+        )
         self._fit_extra(X, frames, data)
         return self
 
+    def _check_fit_data(self, X):
+        """Hook for subclasses: checks of their parameters against the validated ``X``, before
+        any work."""
+
     def _fit_extra(self, X, frames, data):
         """Hook for subclasses: more fitting after the mixture (frame relevance, γ)."""
-
-    def _prepare_reproduction(self):
-        """Everything that depends only on the model and the time stamps, computed once."""
-        self._precisions_ = G.symmetrize(G.inv_spd(self.covariances_))
-        self._log_weights_ = np.log(self.weights_)
-        if self.fusion == "product":
-            self._theta_ = _product_parameters(self._precisions_, self.means_)
-            self._time_basis_ = _time_basis(self.times_)
-        else:
-            self._frame_gmr_ = self._frame_gmr(self.times_)
-
-    def _frame_gmr(self, times):
-        """GMR on time inside each frame, as ``[vec(Π), Π m]`` per step: ``(P, d*d + d, T)``.
-
-        ``m`` and ``Π`` are the mean and the precision of the frame's GMR output (its covariance
-        plus the frame's spatial ``reg_covar_``) at each of ``times``.
-        """
-        means = np.swapaxes(self.means_, 0, 1)[:, None]  # (P, 1, K, D)
-        covs = np.swapaxes(self.covariances_, 0, 1)[:, None]
-        mean, cov = G.gmr(self._log_weights_, means, covs, times[None, :, None])
-        cov = cov + self.reg_covar_[:, None, 1:, None] * np.eye(cov.shape[-1])
-        precision = G.symmetrize(G.inv_spd(cov, "frame GMR covariance"))  # (P, T, d, d)
-        P, T, d = mean.shape
-        info = np.einsum("ptij,ptj->pit", precision, mean)
-        return np.concatenate([precision.reshape(P, T, d * d).transpose(0, 2, 1), info], axis=1)
 
     # -- reproduction ----------------------------------------------------------------------
     def _step_weights(self, times):
         """Per-step frame precision scales ``(n_steps or 1, n_frames)``; None = plain product."""
         return None
 
-    def _move(self, frames, times, table=None, inverse=None):
-        """The local models moved by validated frames ``(Q, [S,] P, ...)``.
-
-        The part of the reproduction that does not depend on frame weights: for ``"product"``
-        the parameters of every component in every new frame, ``(P, E, Q, S, K)``; for
-        ``"gmr"`` the linear maps of the frames, ``(Q, S, E, P, E)``, with the frames' GMR
-        outputs at ``times`` (S is 1 for static frames, else the number of steps). ``table``
-        (the GMR outputs) and ``inverse`` (``_inverse_frames`` of the frames) may be passed
-        when already computed.
-        """
-        if frames.ndim == 4:
-            frames = frames[:, None]
-        if inverse is None:
-            B, c = _inverse_frames(frames)  # (Q, S, P, d, d), (Q, S, P, d)
-        else:
-            B, c = inverse
-            if B.ndim == 4:
-                B, c = B[:, None], c[:, None]
-        if self.fusion == "product":
-            C = _product_coefficients(B.transpose(2, 0, 1, 3, 4), c.transpose(2, 0, 1, 3))
-            P, Q, S, E = C.shape[:4]
-            moved = np.matmul(C.reshape(P, Q * S * E, E), self._theta_)
-            # (P, E, Q, S, K): each entry contiguous over queries, steps and components.
-            return np.ascontiguousarray(moved.reshape(P, Q, S, E, -1).transpose(0, 3, 1, 2, 4))
-        if table is None:
-            table = self._frame_gmr_ if times is self.times_ else self._frame_gmr(times)
-        return _gmr_coefficients(B, c), table
-
-    def _fuse_moved(self, moved, times, weights, return_cov):
-        """Weighted product over frames of moved models, then (``"product"``) GMR on time."""
-        if self.fusion == "product":
-            basis = self._time_basis_ if times is self.times_ else _time_basis(times)
-            return _fuse_product(moved, self._log_weights_, basis, weights, return_cov)
-        return _fuse_gmr(moved, weights, return_cov)
+    def _reproduction_state(self, times):
+        """The kernel's fit-time state, for other time stamps when ``times`` is not ``times_``."""
+        if times is self.times_:
+            return self._reproduction_
+        return FUSIONS[self.fusion].at_times(
+            self._reproduction_,
+            self.weights_,
+            self.means_,
+            self.covariances_,
+            self.reg_covar_,
+            times,
+        )
 
     def _chunk_size(self, frames, times, weights):
         """Queries per chunk: ``batch_size``, or what keeps the temporaries near the cache."""
         if self.batch_size != "auto":
             return self.batch_size
         K, P, D = self.means_.shape
-        T = times.shape[0]
-        per_step = frames.ndim == 5 or (weights is not None and weights.shape[0] > 1)
-        d = D - 1
-        if self.fusion == "product":
-            # Per step (weights or frames that change over time): the fused parameters (D*D + 1
-            # entries per component and step) and about eight (K, T) arrays per query; static:
-            # a few (K, T) arrays, where larger chunks amortise the per-call overheads (the
-            # factors were tuned on the benchmark's cases 4 and 6).
-            per_query = K * T * (D * D + 1 + 8 if per_step else 2) + P * K * (D * D + 1)
-        else:
-            E = d * d + d
-            per_query = T * (E + 8) + (T if frames.ndim == 5 else 1) * P * E * E
+        moving = frames.ndim == 5
+        per_step = moving or (weights is not None and weights.shape[0] > 1)
+        per_query = FUSIONS[self.fusion].doubles_per_query(
+            K, P, D, times.shape[0], per_step, moving
+        )
         return max(1, _CHUNK_DOUBLES // per_query)
 
     def _reproduce(self, frames, times, weights, return_cov, inverse=None):
         """Means ``(Q, T, d)`` (and covariances) for validated frames, chunk by chunk."""
-        table = None
-        if self.fusion == "gmr":
-            table = self._frame_gmr_ if times is self.times_ else self._frame_gmr(times)
+        kernel = FUSIONS[self.fusion]
+        state = self._reproduction_state(times)
         Q = frames.shape[0]
         step = Q if Q == 1 else self._chunk_size(frames, times, weights)
         if Q <= step:
-            moved = self._move(frames, times, table, inverse)
-            return self._fuse_moved(moved, times, weights, return_cov)
+            moved = kernel.move(state, *frame_maps(frames, inverse))
+            return kernel.fuse(state, moved, weights, return_cov)
 
         def run(start):
             part = slice(start, start + step)
             inv = None if inverse is None else (inverse[0][part], inverse[1][part])
-            moved = self._move(frames[part], times, table, inv)
-            return self._fuse_moved(moved, times, weights, return_cov)
+            moved = kernel.move(state, *frame_maps(frames[part], inv))
+            return kernel.fuse(state, moved, weights, return_cov)
 
         return reproduce_in_chunks(
             run, Q, step, self.n_jobs, (times.shape[0], self.n_features_in_), return_cov
@@ -556,7 +276,7 @@ class TPGMR(TrajectoryRegressorMixin, BaseEstimator):
             unit = np.zeros(d + 1)
             unit[d] = 1.0
             if np.isfinite(frames).all() and np.abs(frames[..., d, :] - unit).max() <= 1e-12:
-                inverse = _checked_inverse(frames, 1e-1 * MAX_FRAME_CONDITION)
+                inverse = checked_inverse(frames, 1e-1 * MAX_FRAME_CONDITION)
                 if inverse is not None:
                     return frames, inverse
         frames = check_frames(frames, n_steps=n_steps, n_features=d, n_frames=P)
@@ -586,7 +306,7 @@ class TPGMR(TrajectoryRegressorMixin, BaseEstimator):
         cov : ndarray of shape (n_queries, n_steps, n_features, n_features)
             Covariances of the generated points; only when ``return_cov=True``.
         """
-        check_is_fitted(self, "_log_weights_")
+        check_is_fitted(self, "_reproduction_")
         times = self.times_ if times is None else check_times(times, np.size(times))
         frames, inverse = self._check_query_frames(frames, times.shape[0])
         if frame_weights is None:
@@ -785,7 +505,7 @@ class AlphaTPGMR(TPGMR):
         self.normalize_cost = normalize_cost
         self.xatol = xatol
 
-    def _check_alpha_params(self, X):
+    def _check_fit_data(self, X):
         if self.smoothing_window % 2 != 1:
             raise ValueError(
                 f"smoothing_window must be an odd int (1 = off); found {self.smoothing_window}."
@@ -806,56 +526,40 @@ class AlphaTPGMR(TPGMR):
                 "AlphaTPGMR needs at least 2 demonstrations to estimate frame relevance (a "
                 f"Gaussian per step and frame); found {X.shape[0]}."
             )
-        return float(bounds[0]), float(bounds[1])
 
-    @_fit_context(prefer_skip_nested_validation=True)
-    def fit(self, X, frames):
-        """Fit the TP-GMM, the frame relevance and (``gamma="auto"``) γ.
-
-        Parameters
-        ----------
-        X : array-like of shape (n_demos, n_steps, n_features)
-            Demonstrations (at least 2).
-        frames : array-like of shape (n_demos, n_frames, n_features + 1, n_features + 1)
-            Homogeneous task frames, or ``(n_demos, n_steps, n_frames, ...)`` when they move.
-
-        Returns
-        -------
-        self : AlphaTPGMR
-            The fitted estimator.
-        """
-        bounds = self._check_alpha_params(check_demos(X))
-        X, frames, data = fit_on_demos(self, X, frames)
-        self._prepare_reproduction()
+    def _fit_extra(self, X, frames, data):
+        """The frame relevance (eq. 6) and, with ``gamma="auto"``, γ."""
         n, T = X.shape[:2]
         local = data.reshape(n, T, self.n_frames_in_, -1)[..., 1:]
         scale = regularization_scale(data, self.reg_covar_scale)[:, 1, None, None, None]
         self.relevance_covariances_ = relevance_covariances(local, self.relevance_reg * scale)
         self._log_relevance_ = log_relevance(self.relevance_covariances_, self.relevance)
         if self.gamma == "auto":
-            self.gamma_, self.gamma_search_ = self._tune_gamma(X, frames, bounds)
+            self.gamma_, self.gamma_search_ = self._tune_gamma(X, frames)
         else:
             self.gamma_ = float(self.gamma)
         self.frame_weights_ = frame_relevance_weights(
             self._log_relevance_, self.gamma_, self.smoothing_window
         )
-        return self
 
-    def _tune_gamma(self, X, frames, bounds):
+    def _tune_gamma(self, X, frames):
         """Bounded golden-section search of the paper's reproduction cost over γ."""
-        moved = self._move(frames, self.times_)  # independent of γ: computed once
+        kernel = FUSIONS[self.fusion]
+        state = self._reproduction_
+        moved = kernel.move(state, *frame_maps(frames))  # independent of γ: computed once
         P = self.n_frames_in_
         evaluated = []
 
         def cost(gamma):
             alpha = frame_relevance_weights(self._log_relevance_, gamma, self.smoothing_window)
-            mean, cov = self._fuse_moved(moved, self.times_, P * alpha.T, True)
+            mean, cov = kernel.fuse(state, moved, P * alpha.T, True)
             value = weighted_trajectory_cost(X, mean, cov, self.cost_weighting, self.normalize_cost)
             evaluated.append((float(gamma), value))
             if self.verbose:
                 print(f"gamma {gamma:.6g}: cost {value:.6g}")
             return value
 
+        bounds = tuple(float(b) for b in self.gamma_bounds)
         result = minimize_scalar(
             cost, bounds=bounds, method="bounded", options={"xatol": self.xatol}
         )

@@ -260,7 +260,7 @@ def test_data02_table_i_matches_the_paper_with_the_authors_settings():
     assert round(tp["mean_euclidean_error_mean"], 3) == PAPER_TABLE_I["TP-GMR"][0]
     assert round(tp["mean_euclidean_error_std"], 3) == PAPER_TABLE_I["TP-GMR"][1]
     assert table["αTP-GMR"]["mean_euclidean_error_mean"] < 0.85 * tp["mean_euclidean_error_mean"]
-    np.testing.assert_allclose(table["αTP-GMR"]["gamma"], [-0.48, -0.55, -1.07, -0.44], atol=0.05)
+    np.testing.assert_allclose(table["αTP-GMR"]["gamma"], [-0.48, -0.55, -1.07, -0.44], atol=0.01)
 
 
 @needs_data02

@@ -51,15 +51,18 @@ SETTINGS = {
         "fusion": "product",
         "relevance": "det",
         "normalize_cost": True,
+        "smoothing_window": 11,
     },
     "authors": {
         "description": "the authors' released code: time as recorded, reg 1e-8, GMR in each "
-        "frame then product; αTP-GMR with the spectral norm and the raw-norm cost",
+        "frame then product; αTP-GMR with the spectral norm, the raw-norm cost and α smoothed over "
+        "5 steps",
         "time_scale": 1.0,
         "reg_covar": 1e-8,
         "fusion": "gmr",
         "relevance": "norm",
         "normalize_cost": False,
+        "smoothing_window": 5,
     },
 }
 
@@ -104,6 +107,7 @@ def reaching_estimators(times, setting="authors", *, n_components=3):
             fusion=s["fusion"],
             relevance=s["relevance"],
             normalize_cost=s["normalize_cost"],
+            smoothing_window=s["smoothing_window"],
             **common,
         ),
         # The PGMM's EM needs up to ~140 iterations on some leave-one-out folds of make_reaching.
