@@ -98,6 +98,28 @@ def check_demos(X, *, name="X", n_features=None, min_demos=1):
     return X
 
 
+# scikit-learn's string scorers call predict(X_test) with the demonstrations; say so.
+_DEMOS_AS_FRAMES_HINT = (
+    " An array of shape (n, n_steps, {d}) is shaped like demonstrations, not frames: "
+    "scikit-learn's string scorers ('neg_mean_squared_error', 'r2', ...) call predict(X_test) "
+    "with the demonstrations, which these models cannot score. Pass one of the package's "
+    "trajectory scorers instead, e.g. scoring=neg_trajectory_rmse_scorer (also "
+    "neg_mean_euclidean_error_scorer, neg_end_point_error_scorer; from "
+    "sklearn_tpgmr.model_selection), which call predict(frames) and compare with X."
+)
+
+
+def _frames_shape_hint(F, n_features):
+    """Why a 3-D array was passed where frames go: demonstrations, or one situation's frames."""
+    if F.ndim != 3:
+        return ""
+    if n_features is not None and F.shape[-1] == n_features:
+        return _DEMOS_AS_FRAMES_HINT.format(d=n_features)
+    if F.shape[-1] == F.shape[-2]:
+        return " The frames of a single situation need a leading axis: frames[None]."
+    return ""
+
+
 def check_frames(
     frames, *, name="frames", n_demos=None, n_steps=None, n_features=None, n_frames=None
 ):
@@ -107,6 +129,7 @@ def check_frames(
         raise ValueError(
             f"{name} must have shape (n, n_frames, d+1, d+1) or (n, n_steps, n_frames, d+1, d+1) "
             f"(homogeneous transforms); found {F.ndim}-D array of shape {F.shape}."
+            + _frames_shape_hint(F, n_features)
         )
     if F.shape[-1] != F.shape[-2] or F.shape[-1] < 2:
         raise ValueError(

@@ -1,25 +1,31 @@
 """Model selection for trajectory models: a golden-section search over one hyper-parameter, and
 trajectory scorers usable as ``scoring=`` anywhere in scikit-learn.
 
-scikit-learn's built-in scorers reject 3-D targets; the scorers here are callables
-``scorer(estimator, X, frames)`` that reproduce the demonstrations from their frames and compare.
+scikit-learn's built-in scorers (``"neg_mean_squared_error"``, ``"r2"``, ...) call
+``predict(X_test)`` with the demonstrations, where the package's models expect frames; the
+scorers here are callables ``scorer(estimator, X, frames)`` that reproduce the demonstrations from
+their frames and compare. scikit-learn has no public registry of scorer names, so pass these
+objects as ``scoring=`` to its searches and to :func:`~sklearn.model_selection.cross_val_score`;
+:class:`GoldenSectionSearchCV` also takes their names (:func:`get_trajectory_scorer`).
 """
 
 import numbers
-import time
+import warnings
 
 import numpy as np
 from scipy.optimize import minimize_scalar
-from scipy.stats import rankdata
-from sklearn.base import BaseEstimator, MetaEstimatorMixin, _fit_context, clone
-from sklearn.model_selection import check_cv, cross_val_score
-from sklearn.utils._param_validation import HasMethods, Interval
+from sklearn.exceptions import FitFailedWarning
+from sklearn.metrics import check_scoring, get_scorer_names
+from sklearn.metrics._scorer import _check_multimetric_scoring, _MultimetricScorer
+from sklearn.model_selection._search import BaseSearchCV
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from . import metrics
 
 __all__ = [
     "GoldenSectionSearchCV",
+    "get_trajectory_scorer",
     "make_trajectory_scorer",
     "neg_trajectory_rmse_scorer",
     "neg_mean_euclidean_error_scorer",
@@ -95,15 +101,148 @@ neg_mean_euclidean_error_scorer = make_trajectory_scorer(metrics.mean_euclidean_
 neg_end_point_error_scorer = make_trajectory_scorer(metrics.end_point_error)
 
 
-class GoldenSectionSearchCV(MetaEstimatorMixin, BaseEstimator):
+class _EstimatorScore:
+    """``scorer(estimator, X, frames)`` = ``estimator.score(X, frames)``: ``scoring=None``.
+
+    scikit-learn's own pass-through scorer would do, but a fitted search keeps its scorer, and
+    the package's model files trust only its own types (see :mod:`~sklearn_tpgmr.persistence`).
+    """
+
+    def __call__(self, estimator, X, frames):
+        return estimator.score(X, frames)
+
+    def __repr__(self):
+        return "estimator.score"
+
+
+#: The package's scorers by name, for ``scoring=`` of :class:`GoldenSectionSearchCV`.
+_SCORERS = {
+    "neg_trajectory_rmse": neg_trajectory_rmse_scorer,
+    "neg_mean_euclidean_error": neg_mean_euclidean_error_scorer,
+    "neg_end_point_error": neg_end_point_error_scorer,
+}
+
+
+def get_trajectory_scorer(name):
+    """The package's trajectory scorer called ``name``.
+
+    scikit-learn keeps no public registry of scorer names, so its searches take the scorer
+    objects themselves (``scoring=neg_trajectory_rmse_scorer``); :class:`GoldenSectionSearchCV`
+    also accepts these names, alone or in a list or dict of metrics.
+
+    Parameters
+    ----------
+    name : {"neg_trajectory_rmse", "neg_mean_euclidean_error", "neg_end_point_error"}
+        The scorer's name: its module-level object without ``_scorer``.
+
+    Returns
+    -------
+    scorer : callable
+        ``scorer(estimator, X, frames)``.
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr.model_selection import get_trajectory_scorer, neg_end_point_error_scorer
+    >>> get_trajectory_scorer("neg_end_point_error") is neg_end_point_error_scorer
+    True
+    """
+    if name not in _SCORERS:
+        raise ValueError(
+            f"no trajectory scorer called {name!r}; the package's scorers are {sorted(_SCORERS)}."
+        )
+    return _SCORERS[name]
+
+
+def _resolve_scoring(scoring):
+    """``scoring`` with the package's scorer names replaced by the scorers."""
+    if isinstance(scoring, str):
+        return _SCORERS.get(scoring, scoring)
+    if isinstance(scoring, (list, tuple, set)) and any(s in _SCORERS for s in scoring):
+        return {s: _SCORERS[s] if s in _SCORERS else check_scoring(None, s) for s in scoring}
+    if isinstance(scoring, dict):
+        return {k: _SCORERS.get(v, v) if isinstance(v, str) else v for k, v in scoring.items()}
+    return scoring
+
+
+def _is_integer_parameter(estimator, name):
+    """Whether ``name`` (possibly nested, ``step__param``) takes integers only.
+
+    Read from the owning estimator's ``_parameter_constraints`` when it has them, else from the
+    type of the parameter's current value.
+    """
+    params = estimator.get_params(deep=True)
+    owner_name, _, leaf = name.rpartition("__")
+    owner = params[owner_name] if owner_name else estimator
+    constraints = getattr(owner, "_parameter_constraints", {}).get(leaf)
+    if constraints:
+        types = {c.type if isinstance(c, Interval) else c for c in constraints}
+        return numbers.Integral in types and not types & {numbers.Real, float}
+    value = params[name]
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def search_grid(low, high, n_points):
+    """A coarse grid over ``[low, high]`` that covers the scales a parameter acts on.
+
+    An interval that contains or touches 0 gets both bounds, 0 and log-spaced magnitudes from
+    ``1e-3`` (or ``1e-3`` of the largest bound, if smaller) to each bound, the points shared
+    between the two sides in proportion to their decades; an interval of one sign spanning a
+    factor of 10 or more is log-spaced; any other is evenly spaced.
+
+    Parameters
+    ----------
+    low, high : float
+        The interval, ``low < high``.
+    n_points : int
+        Number of points (at least 3).
+
+    Returns
+    -------
+    grid : ndarray of shape (n_points,)
+        Increasing, with both bounds.
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr.model_selection import search_grid
+    >>> search_grid(-100.0, 0.0, 7).round(3).tolist()
+    [-100.0, -10.0, -1.0, -0.1, -0.01, -0.001, 0.0]
+    >>> search_grid(1e-5, 1e-3, 3).tolist()
+    [1e-05, 0.0001, 0.001]
+    """
+    if n_points < 3:
+        raise ValueError(f"a search grid needs at least 3 points; found {n_points}.")
+    if low > 0 or high < 0:
+        if high / low >= 10:  # one sign, several decades: log-spaced
+            return np.sign(low) * np.geomspace(abs(low), abs(high), n_points)
+        return np.linspace(low, high, n_points)
+    tiny = min(1e-3, 1e-3 * max(-low, high))
+    decades = np.log10(np.maximum([-low, high], tiny) / tiny)  # 0 for a side at 0
+    below = int(np.round((n_points - 1) * decades[0] / decades.sum()))
+    above = n_points - 1 - below
+    negative = -np.geomspace(-low, tiny, below) if below else []
+    positive = np.geomspace(tiny, high, above) if above else []
+    return np.concatenate([negative, [0.0], positive])
+
+
+class GoldenSectionSearchCV(BaseSearchCV):
     """Bounded golden-section search of one continuous hyper-parameter by cross-validation.
 
     Maximises the mean cross-validated score over ``bounds`` with Brent's bounded method
     (:func:`scipy.optimize.minimize_scalar` with ``method="bounded"``, the algorithm of MATLAB's
-    ``fminbnd``). Each evaluation runs the folds through joblib (``n_jobs``). Where the score is
-    not unimodal in the parameter the search finds a local optimum, possibly on a bound; a
-    :class:`~sklearn.model_selection.GridSearchCV` over the same interval is the global (and
-    costlier) alternative.
+    ``fminbnd``). Built on scikit-learn's :class:`~sklearn.model_selection.GridSearchCV`
+    machinery, whose ``_run_search`` here proposes the values one after the other: ``groups``,
+    multi-metric ``scoring`` with ``refit``, ``error_score``, ``return_train_score`` and
+    ``cv_results_`` work as there, and each value's folds run through joblib (``n_jobs``).
+
+    Where the score is not unimodal in the parameter the plain search finds a local optimum,
+    possibly on a bound. ``grid > 0`` first evaluates a coarse grid (:func:`search_grid`: both
+    bounds, and log-spaced magnitudes where the interval spans decades or contains 0), all its
+    values at once, then refines inside the bracket around the best grid value; the best value
+    evaluated is never worse than the best grid value.
+
+    The search is over real numbers. For a parameter that takes integers only (read from the
+    estimator's parameter constraints, e.g. ``n_components``), the proposals are rounded to the
+    nearest integer in ``bounds`` and each integer is evaluated once.
 
     Parameters
     ----------
@@ -113,21 +252,40 @@ class GoldenSectionSearchCV(MetaEstimatorMixin, BaseEstimator):
         Name of the parameter to search (nested names like ``"regressor__gamma"`` work).
     bounds : tuple of float
         ``(low, high)`` search interval.
-    scoring : callable, default=None
-        ``scorer(estimator, X, y)``; ``None`` uses the estimator's ``score``.
+    scoring : str, callable, list, tuple, dict or None, default=None
+        As in :class:`~sklearn.model_selection.GridSearchCV`; ``None`` uses the estimator's
+        ``score``. Besides scikit-learn's names, the package's scorer names
+        (``"neg_trajectory_rmse"``, ``"neg_mean_euclidean_error"``, ``"neg_end_point_error"``,
+        see :func:`get_trajectory_scorer`) are accepted. With several metrics, the search
+        maximises the one ``refit`` names.
     cv : int, cross-validation generator or iterable, default=None
         As in scikit-learn (``None``: 5-fold); :class:`~sklearn.model_selection.LeaveOneOut` gives
-        the paper's protocol.
+        the paper's protocol, :class:`~sklearn.model_selection.LeaveOneGroupOut` with
+        ``fit(X, frames, groups=...)`` leaves out one teacher or session at a time.
     xatol : float, default=1e-2
         Absolute tolerance on the parameter.
     max_iter : int, default=50
-        Most score evaluations.
+        Most evaluations of the golden-section search (after the grid, if any).
+    grid : int, default=0
+        Number of values of a coarse grid evaluated before the refinement (at least 3); 0 is
+        the plain bounded search.
     n_jobs : int, default=None
-        Folds run in parallel through joblib.
-    refit : bool, default=True
-        Refit the best value on the whole data.
+        Folds (and grid values) run in parallel through joblib.
+    refit : bool, str or callable, default=True
+        Refit the best value on the whole data; with several metrics, the metric to search on
+        and to refit with.
     verbose : int, default=0
-        Print every evaluation when positive.
+        Print every evaluation when positive (and scikit-learn's messages above 1).
+    pre_dispatch : int or str, default="2*n_jobs"
+        As in :class:`~sklearn.model_selection.GridSearchCV`.
+    error_score : "raise" or float, default="raise"
+        Score of a fold whose fit or scoring fails; ``"raise"`` (the default here, because a
+        sequential search is rarely meant to go on past a failure) raises the error. A value
+        whose mean score is not finite counts as the worst for the search; one whose every fold
+        fails is left out of ``cv_results_`` (scikit-learn records no such call), with a
+        :class:`~sklearn.exceptions.FitFailedWarning`.
+    return_train_score : bool, default=False
+        Also score the training folds.
 
     Attributes
     ----------
@@ -138,16 +296,22 @@ class GoldenSectionSearchCV(MetaEstimatorMixin, BaseEstimator):
     best_index_ : int
         Row of ``cv_results_`` with the best value.
     best_estimator_ : estimator
-        Refitted on the whole data (when ``refit=True``).
+        Refitted on the whole data (when ``refit`` is set).
     cv_results_ : dict of ndarray
-        One row per evaluated value, in order: ``param_<name>``, ``params``, ``mean_test_score``,
-        ``std_test_score``, ``split<k>_test_score``, ``rank_test_score``, ``mean_fit_time``.
+        One row per evaluated value, in order, in scikit-learn's format: ``param_<name>``,
+        ``params``, ``mean_test_<metric>``, ``std_test_<metric>``, ``split<k>_test_<metric>``,
+        ``rank_test_<metric>`` (``<metric>`` is ``score`` for a single metric), the fit and
+        score times and, with ``return_train_score``, the training scores.
     n_splits_ : int
         Number of cross-validation splits.
     n_evaluations_ : int
         Number of values evaluated.
     refit_time_ : float
         Seconds spent refitting the best value.
+    scorer_ : callable or dict
+        The scorer(s) used.
+    multimetric_ : bool
+        Whether several metrics were scored.
 
     See Also
     --------
@@ -169,16 +333,20 @@ class GoldenSectionSearchCV(MetaEstimatorMixin, BaseEstimator):
     """
 
     _parameter_constraints: dict = {
-        "estimator": [HasMethods(["fit"])],
+        **BaseSearchCV._parameter_constraints,
+        "scoring": [
+            StrOptions(set(get_scorer_names()) | set(_SCORERS)),
+            callable,
+            list,
+            tuple,
+            dict,
+            None,
+        ],
         "param_name": [str],
         "bounds": [tuple, list],
-        "scoring": [callable, None],
-        "cv": ["cv_object"],
         "xatol": [Interval(numbers.Real, 0.0, None, closed="neither")],
         "max_iter": [Interval(numbers.Integral, 1, None, closed="left")],
-        "n_jobs": [numbers.Integral, None],
-        "refit": ["boolean"],
-        "verbose": ["verbose"],
+        "grid": [Interval(numbers.Integral, 0, None, closed="left")],
     }
 
     def __init__(
@@ -191,22 +359,53 @@ class GoldenSectionSearchCV(MetaEstimatorMixin, BaseEstimator):
         cv=None,
         xatol=1e-2,
         max_iter=50,
+        grid=0,
         n_jobs=None,
         refit=True,
         verbose=0,
+        pre_dispatch="2*n_jobs",
+        error_score="raise",
+        return_train_score=False,
     ):
-        self.estimator = estimator
+        super().__init__(
+            estimator,
+            scoring=scoring,
+            n_jobs=n_jobs,
+            refit=refit,
+            cv=cv,
+            verbose=verbose,
+            pre_dispatch=pre_dispatch,
+            error_score=error_score,
+            return_train_score=return_train_score,
+        )
         self.param_name = param_name
         self.bounds = bounds
-        self.scoring = scoring
-        self.cv = cv
         self.xatol = xatol
         self.max_iter = max_iter
-        self.n_jobs = n_jobs
-        self.refit = refit
-        self.verbose = verbose
+        self.grid = grid
 
-    def _check_search(self):
+    def fit(self, X, y=None, **params):
+        """Search the parameter, then refit the best value on all the data.
+
+        Parameters
+        ----------
+        X : array-like
+            Demonstrations ``(n_demos, n_steps, n_features)`` (or whatever the estimator takes).
+        y : array-like, default=None
+            The frames ``(n_demos, n_frames, d+1, d+1)`` for the package's regressors, split
+            with the demonstrations.
+        **params
+            ``groups`` goes to the splitter (e.g. ``LeaveOneGroupOut``); the rest to the
+            estimator's ``fit``.
+
+        Returns
+        -------
+        self : GoldenSectionSearchCV
+        """
+        return super().fit(X, y, **params)
+
+    def _check_input_parameters(self, X, y, split_params):
+        # Called by BaseSearchCV.fit after the parameters are validated, before any fit.
         bounds = np.asarray(self.bounds, dtype=float)
         if bounds.shape != (2,) or not np.all(np.isfinite(bounds)) or not bounds[0] < bounds[1]:
             raise ValueError(
@@ -219,109 +418,125 @@ class GoldenSectionSearchCV(MetaEstimatorMixin, BaseEstimator):
                 f"param_name {self.param_name!r} is not a parameter of "
                 f"{type(self.estimator).__name__}; its parameters are {sorted(params)}."
             )
-        return float(bounds[0]), float(bounds[1])
-
-    @_fit_context(prefer_skip_nested_validation=False)
-    def fit(self, X, y=None, **fit_params):
-        """Search the parameter, then refit the best value on all the data.
-
-        Parameters
-        ----------
-        X : array-like
-            Demonstrations ``(n_demos, n_steps, n_features)`` (or whatever the estimator takes).
-        y : array-like, default=None
-            The frames ``(n_demos, n_frames, d+1, d+1)`` for the package's regressors.
-        **fit_params
-            Passed to the estimator's ``fit``.
-
-        Returns
-        -------
-        self : GoldenSectionSearchCV
-        """
-        bounds = self._check_search()
         if y is None and self.estimator.__sklearn_tags__().target_tags.required:
             raise ValueError(
                 f"{type(self.estimator).__name__} needs y (the frames, passed as fit(X, frames)); "
                 "found None."
             )
-        cv = check_cv(self.cv, y, classifier=False)
-        self.n_splits_ = cv.get_n_splits(X, y)
-        values, fold_scores, fit_times = [], [], []
-
-        def negative_mean_score(value):
-            estimator = clone(self.estimator).set_params(**{self.param_name: float(value)})
-            start = time.perf_counter()
-            scores = cross_val_score(
-                estimator,
-                X,
-                y,
-                scoring=self.scoring,
-                cv=cv,
-                n_jobs=self.n_jobs,
-                params=fit_params or None,
-                error_score="raise",
+        if 0 < self.grid < 3:
+            raise ValueError(f"grid must be 0 (no grid) or at least 3 points; found {self.grid}.")
+        low, high = float(bounds[0]), float(bounds[1])
+        self._integer = _is_integer_parameter(self.estimator, self.param_name)
+        if self._integer and np.ceil(low) > np.floor(high):
+            raise ValueError(
+                f"{self.param_name} takes integers, and bounds {self.bounds!r} hold none."
             )
-            values.append(float(value))
-            fold_scores.append(scores)
-            fit_times.append((time.perf_counter() - start) / len(scores))
-            if self.verbose:
-                print(f"{self.param_name}={value:.6g}: mean score {scores.mean():.6g}")
-            return -float(np.mean(scores))
+        self._bounds = (low, high)
 
-        minimize_scalar(
-            negative_mean_score,
-            bounds=bounds,
-            method="bounded",
-            options={"xatol": self.xatol, "maxiter": self.max_iter},
-        )
-        self.cv_results_ = self._results(values, np.asarray(fold_scores), fit_times)
-        self.n_evaluations_ = len(values)
-        self.best_index_ = int(np.argmax(self.cv_results_["mean_test_score"]))
-        self.best_score_ = float(self.cv_results_["mean_test_score"][self.best_index_])
-        self.best_params_ = {self.param_name: values[self.best_index_]}
-        if self.refit:
-            start = time.perf_counter()
-            self.best_estimator_ = clone(self.estimator).set_params(**self.best_params_)
-            self.best_estimator_.fit(X, y, **fit_params)
-            self.refit_time_ = time.perf_counter() - start
-        return self
+    def _get_scorers(self):
+        scoring = _resolve_scoring(self.scoring)
+        if scoring is None:
+            return _EstimatorScore(), "score"
+        if callable(scoring) or isinstance(scoring, str):
+            return check_scoring(self.estimator, scoring), "score"
+        scorers = _check_multimetric_scoring(self.estimator, scoring)
+        self._check_refit_for_multimetric(scorers)
+        return _MultimetricScorer(
+            scorers=scorers, raise_exc=self.error_score == "raise"
+        ), self.refit
 
-    def _results(self, values, scores, fit_times):
-        mean = scores.mean(axis=1)
-        results = {
-            f"param_{self.param_name}": np.asarray(values),
-            "params": [{self.param_name: v} for v in values],
-            "mean_test_score": mean,
-            "std_test_score": scores.std(axis=1),
-            "mean_fit_time": np.asarray(fit_times),
-        }
-        for k in range(scores.shape[1]):
-            results[f"split{k}_test_score"] = scores[:, k]
-        # Rank 1 is best; ties share the smaller rank, as in GridSearchCV.
-        results["rank_test_score"] = rankdata(-mean, method="min").astype(int)
-        return results
+    def _run_search(self, evaluate_candidates):
+        low, high = self._bounds
+        scores = {}  # value -> mean score, in the order evaluated
+        # A failed value counts as worse than any other (squares of it stay finite in Brent's
+        # parabolic steps).
+        worst = np.sqrt(np.finfo(float).max)
+
+        def value_of(x):
+            if not self._integer:
+                return float(x)
+            return int(np.clip(np.round(x), np.ceil(low), np.floor(high)))
+
+        def evaluate(values):
+            new = list(dict.fromkeys(v for v in values if v not in scores))
+            if new:
+                try:
+                    results = evaluate_candidates([{self.param_name: v} for v in new])
+                except ValueError as exc:
+                    # scikit-learn refuses to record a call whose every fit failed.
+                    if self.error_score == "raise" or "fits failed" not in str(exc):
+                        raise
+                    warnings.warn(
+                        f"every fit failed for {self.param_name} in {new}: left out of "
+                        f"cv_results_, counted as the worst.{str(exc)[:2000]}",
+                        FitFailedWarning,
+                        stacklevel=2,
+                    )
+                    scores.update(dict.fromkeys(new, np.nan))
+                    return [scores[v] for v in values]
+                key = "mean_test_score" if "mean_test_score" in results else None
+                if key is None:
+                    if not isinstance(self.refit, str):
+                        raise ValueError(
+                            "GoldenSectionSearchCV maximises one score: with several metrics, "
+                            "refit must name the metric to search on; found "
+                            f"refit={self.refit!r}."
+                        )
+                    key = f"mean_test_{self.refit}"
+                for v, s in zip(new, results[key][-len(new) :], strict=True):
+                    scores[v] = float(s)
+                    if self.verbose:
+                        print(f"{self.param_name}={v:.6g}: mean score {s:.6g}")
+            return [scores[v] for v in values]
+
+        def negative_mean_score(x):
+            (score,) = evaluate([value_of(x)])
+            return -score if np.isfinite(score) else worst
+
+        xatol = max(self.xatol, 0.5) if self._integer else self.xatol
+        if self.grid:
+            points = search_grid(low, high, self.grid)
+            values = list(dict.fromkeys(value_of(x) for x in points))
+            grid_scores = np.nan_to_num(evaluate(values), nan=-np.inf)
+            best = int(np.argmax(grid_scores))
+            # The bracket around the best grid value (the grid's points, not the rounded ones).
+            i = int(np.searchsorted(points, values[best]))
+            low, high = points[max(i - 1, 0)], points[min(i + 1, len(points) - 1)]
+        if high > low:
+            minimize_scalar(
+                negative_mean_score,
+                bounds=(low, high),
+                method="bounded",
+                options={"xatol": xatol, "maxiter": self.max_iter},
+            )
+        self.n_evaluations_ = len(scores)
 
     def _check_refitted(self, method):
         check_is_fitted(self)
         if not self.refit:
             raise AttributeError(f"{method} is only available with refit=True.")
 
-    def predict(self, *args, **kwargs):
-        """``best_estimator_.predict``."""
-        self._check_refitted("predict")
-        return self.best_estimator_.predict(*args, **kwargs)
+    def predict(self, frames, **kwargs):
+        """``best_estimator_.predict`` (with its keyword arguments).
 
-    def score(self, X, y=None):
-        """Score of ``best_estimator_`` with ``scoring`` (or its own ``score``)."""
-        self._check_refitted("score")
-        if self.scoring is None:
-            return self.best_estimator_.score(X, y)
-        return self.scoring(self.best_estimator_, X, y)
+        Parameters
+        ----------
+        frames : array-like
+            The query frames (or whatever the estimator's ``predict`` takes).
+        **kwargs
+            Passed on, e.g. ``return_cov=True``.
+
+        Returns
+        -------
+        y : ndarray or tuple
+            What ``best_estimator_.predict`` returns.
+        """
+        self._check_refitted("predict")
+        return self.best_estimator_.predict(frames, **kwargs)
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
-        sub = clone(self.estimator).__sklearn_tags__()
-        tags.estimator_type = sub.estimator_type
+        sub = self.estimator.__sklearn_tags__()
         tags.input_tags = sub.input_tags
         tags.target_tags = sub.target_tags
         return tags

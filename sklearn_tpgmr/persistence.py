@@ -43,6 +43,7 @@ _ESTIMATORS = (
 )
 # A GoldenSectionSearchCV keeps its ``scoring``: the package's scorers and the metrics they call.
 _SCORING = (
+    "sklearn_tpgmr.model_selection._EstimatorScore",
     "sklearn_tpgmr.model_selection._TrajectoryScorer",
     "sklearn_tpgmr.metrics.trajectory_rmse",
     "sklearn_tpgmr.metrics.mean_euclidean_error",
