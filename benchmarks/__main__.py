@@ -393,6 +393,13 @@ def parallel(cfg):
     return horticulture_speedup(cfg, row)
 
 
+@case
+def tracking(cfg):
+    from benchmarks.tracking import tracking_cases
+
+    return tracking_cases(cfg, row, timed, peak_mb)
+
+
 # -- machine and report --------------------------------------------------------------------------
 def machine():
     cpu = platform.processor()

@@ -489,22 +489,30 @@ def _transfer(times, order):
 
 
 def _batch_solve(times, order, precision, info, r, x0):
-    """All commands at once: ``(S'ΛS + R) u = S'(η - Λ S_x x0)`` (the normal equations)."""
+    """All commands at once: the normal equations of one least-squares problem per query.
+
+    ``min_u |W (S u - (mu - S_x x0))|^2 + u' R u`` with ``W_t' W_t = Lambda_t``, that is
+    ``(S'ΛS + R) u = S'Λ (mu - S_x x0)``. (A QR factorisation of the stacked system would be
+    better conditioned but is several times slower; the normal equations agree with the
+    recursion to about 1e-10 at realistic control weights.)
+    """
     precision, info = precision.transpose(3, 2, 0, 1), info.transpose(2, 1, 0)
     n_queries, n_steps, n_dims = info.shape
     Su, Sx = _transfer(times, order)
     S = Su[0, 1:]  # positions at steps 1.. from the commands (step 0 is x0)
     x0 = x0.reshape(n_queries, order, n_dims)
     m = (n_steps - 1) * n_dims
-    chunk = max(1, int(_BATCH_CHUNK_BYTES // (8 * m * m * 3)))
+    control = np.diag(np.tile(r, n_steps - 1))
+    chunk = max(1, int(_BATCH_CHUNK_BYTES // (8 * 3 * m * m)))
     commands = np.empty((n_queries, n_steps - 1, n_dims))
     for start in range(0, n_queries, chunk):  # chunks of queries bound the memory, not a hot loop
         part = slice(start, start + chunk)
         lam = precision[part, 1:]
+        W = np.swapaxes(G.cholesky(lam, "tracking precision"), -1, -2)
         free = np.einsum("tj,qjd->qtd", Sx[0, 1:], x0[part])
-        residual = info[part, 1:] - np.einsum("qtde,qte->qtd", lam, free)
-        H = np.einsum("ts,qtde,tu->qsdue", S, lam, S, optimize=True).reshape(-1, m, m)
-        H += np.diag(np.tile(r, n_steps - 1))
+        residual = info[part, 1:] - np.einsum("qtde,qte->qtd", lam, free)  # Λ (mu - S_x x0)
+        rows = np.einsum("qtfe,ts->qtfse", W, S).reshape(-1, m, m)
+        H = np.swapaxes(rows, -1, -2) @ rows + control
         g = np.einsum("ts,qtd->qsd", S, residual).reshape(-1, m, 1)
         commands[part] = np.linalg.solve(H, g).reshape(-1, n_steps - 1, n_dims)
     states = np.einsum("kts,qsd->qtkd", Su, commands) + np.einsum("ktj,qjd->qtkd", Sx, x0)
