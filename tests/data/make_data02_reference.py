@@ -1,0 +1,97 @@
+"""Write ``data02_reference.npz``: the package's outputs on PbDlib's Data02, frozen.
+
+Made ONCE with the code of commit 4b801e1 (before the EM driver was shared and the hot paths of
+issue 19 were rewritten): ``PYTHONPATH=<that checkout> python tests/data/make_data02_reference.py``.
+``tests/test_data02_reference.py`` checks that today's code gives the same numbers to 1e-12.
+Rerunning this script with newer code would only freeze the newer code: do not, unless a change
+of results is intended and documented.
+"""
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from sklearn_tpgmr import MPGMM, TPGMM, TPGMR, AlphaTPGMR
+from sklearn_tpgmr.datasets import load_pbdlib
+from sklearn_tpgmr.frames import from_pose, planar_rotation
+
+HERE = Path(__file__).resolve().parent
+DATA02 = HERE.parents[2] / "shared" / "data" / "pbdlib" / "Data02.mat"
+TIMES = 1e-3 * np.arange(1, 201)
+
+
+def queries(frames):
+    """The demonstrations' own frames and three new ones (fixed seed)."""
+    rng = np.random.default_rng(11)
+    angles = rng.uniform(-np.pi, np.pi, (3, 2))
+    new = from_pose(rng.uniform(-1, 1, (3, 2, 2)), planar_rotation(angles))
+    return np.concatenate([frames, new])
+
+
+def small_mpgmm_case():
+    """Four frames in 3-D with orientations: 49 task parameters (the M-step's Gram matrix)."""
+    rng = np.random.default_rng(5)
+    n, T, d, P = 6, 30, 3, 4
+    A = np.linalg.qr(rng.standard_normal((n * P, d, d)))[0].reshape(n, P, d, d)
+    frames = from_pose(rng.uniform(-1, 1, (n, P, d)), A)
+    t = np.linspace(0, 1, T)
+    X = (frames[:, -1, None, :d, d] * t[None, :, None]) + 0.3 * np.sin(
+        3 * t[None, :, None] + np.arange(d)
+    )
+    X = X + 0.01 * rng.standard_normal(X.shape)
+    return X, frames
+
+
+def compute(path=DATA02):
+    """Every frozen output, by name, from the code imported now."""
+    data = load_pbdlib(path)
+    X, F = data.X, data.frames
+    Q = queries(F)
+    out = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for fusion in ("product", "gmr"):
+            m = TPGMR(times=TIMES, fusion=fusion).fit(X, F)
+            for key in ("weights_", "means_", "covariances_", "lower_bounds_"):
+                out[f"tpgmr_{fusion}_{key}"] = getattr(m, key)
+            out[f"tpgmr_{fusion}_mean"], out[f"tpgmr_{fusion}_cov"] = m.predict(Q, return_cov=True)
+            out[f"tpgmr_{fusion}_one"] = m.predict(Q[:1])
+            out[f"tpgmr_{fusion}_one_mean"], out[f"tpgmr_{fusion}_one_cov"] = m.predict(
+                Q[:1], return_cov=True
+            )
+            a = AlphaTPGMR(times=TIMES, fusion=fusion).fit(X, F)
+            out[f"alpha_{fusion}_gamma_"] = np.asarray(a.gamma_)
+            out[f"alpha_{fusion}_mean"], out[f"alpha_{fusion}_cov"] = a.predict(Q, return_cov=True)
+            out[f"alpha_{fusion}_one"] = a.predict(Q[:1])
+        for init in ("kmeans", "random"):
+            g = TPGMM(n_components=3, times=TIMES, init_params=init, random_state=0).fit(X, F)
+            for key in ("weights_", "means_", "covariances_", "lower_bounds_"):
+                out[f"tpgmm_{init}_{key}"] = getattr(g, key)
+        for tp in ("position_orientation", "position"):
+            p = MPGMM(times=TIMES, task_parameters=tp).fit(X, F)
+            for key in ("weights_", "centers_coef_", "covariances_", "lower_bounds_"):
+                out[f"mpgmm_{tp}_{key}"] = getattr(p, key)
+            out[f"mpgmm_{tp}_mean"], out[f"mpgmm_{tp}_cov"] = p.predict(Q, return_cov=True)
+        # Leave-one-out reproductions (the paper's protocol, the README's figures).
+        for name, cls in (("tpgmr", TPGMR), ("alpha", AlphaTPGMR), ("mpgmm", MPGMM)):
+            loo = []
+            for i in range(X.shape[0]):
+                keep = np.arange(X.shape[0]) != i
+                loo.append(cls(times=TIMES).fit(X[keep], F[keep]).predict(F[i : i + 1])[0])
+            out[f"loo_{name}"] = np.stack(loo)
+        Xs, Fs = small_mpgmm_case()
+        p = MPGMM(n_components=3, max_iter=30, tol=-1e300).fit(Xs, Fs)
+        for key in ("weights_", "centers_coef_", "covariances_", "lower_bounds_"):
+            out[f"small_mpgmm_{key}"] = getattr(p, key)
+    return out
+
+
+def main():
+    out = compute()
+    np.savez_compressed(HERE / "data02_reference.npz", **out)
+    print(f"wrote {len(out)} arrays")
+
+
+if __name__ == "__main__":
+    main()
