@@ -22,6 +22,8 @@ serial / parallel. The serial rows also report the CPU seconds of the process (a
 7b's is the work itself; 7a's exceeds it by what BLAS's threads spend waiting for each other.
 """
 
+import contextlib
+import importlib.util
 import logging
 import os
 import statistics
@@ -34,30 +36,38 @@ from threadpoolctl import threadpool_limits
 from sklearn_tpgmr.datasets import make_horticulture
 from sklearn_tpgmr.experiments.horticulture import run_horticulture
 
-__all__ = ["horticulture_speedup"]
+__all__ = ["horticulture_speedup", "local_dask_client"]
 
 
 def _same(a, b):
     return all(np.array_equal(a["errors"][m], b["errors"][m], equal_nan=True) for m in a["errors"])
 
 
-def _dask_cluster():
-    """A two-worker LocalCluster on loopback and its client, or None without ``distributed``."""
-    try:
-        import distributed
-    except ImportError:
-        return None
+@contextlib.contextmanager
+def local_dask_client(n_workers=2):
+    """A LocalCluster of single-threaded worker processes on loopback; yields its client.
+
+    Shared with ``tests/test_dask.py``; needs ``distributed`` (import it, or skip, first).
+    """
+    import distributed
+
     cluster = distributed.LocalCluster(
-        n_workers=2,
+        n_workers=n_workers,
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
         dashboard_address=None,
         silence_logs=logging.ERROR,
     )
-    client = distributed.Client(cluster, timeout="60s")
-    client.wait_for_workers(2, timeout=60)
-    return cluster, client
+    try:
+        client = distributed.Client(cluster, timeout="60s")
+        try:
+            client.wait_for_workers(n_workers, timeout=60)
+            yield client
+        finally:
+            client.close(timeout=30)
+    finally:
+        cluster.close(timeout=30)
 
 
 def _serial_one_blas_thread(study):
@@ -83,8 +93,9 @@ def horticulture_speedup(cfg, row):
         "serial, 1 BLAS thread": lambda: _serial_one_blas_thread(study),
         "n_jobs=2": lambda: run_horticulture(study, n_jobs=2),
     }
-    dask = _dask_cluster()
-    if dask is not None:
+    stack = contextlib.ExitStack()
+    if importlib.util.find_spec("distributed") is not None:
+        stack.enter_context(local_dask_client())
 
         def on_dask():
             with joblib.parallel_config(backend="dask"):
@@ -96,7 +107,7 @@ def horticulture_speedup(cfg, row):
     cpu = {name: [] for name in variants}  # this process's CPU seconds (all its threads)
     same = {name: True for name in variants}
     reference = None
-    try:
+    with stack:
         for i in range(repeats + 1):  # run 0 is the warm-up
             for name, run in variants.items():
                 start, start_cpu = time.perf_counter(), time.process_time()
@@ -108,10 +119,6 @@ def horticulture_speedup(cfg, row):
                 if i > 0:
                     times[name].append(took)
                     cpu[name].append(took_cpu)
-    finally:
-        if dask is not None:
-            dask[1].close()
-            dask[0].close()
     load_end = os.getloadavg()
     serial = statistics.median(times["serial"])
     serial_1 = statistics.median(times["serial, 1 BLAS thread"])

@@ -55,45 +55,6 @@ def log_pdf(x, mean, cov):
     return -0.5 * (mean.shape[-1] * _LOG_2PI + log_det + np.sum(z * z, axis=-1))
 
 
-def affine_transform(mean, cov, A, b):
-    """Distribution of ``A x + b`` for ``x ~ N(mean, cov)``."""
-    mean_t = np.einsum("...ij,...j->...i", A, mean) + b
-    cov_t = A @ cov @ np.swapaxes(A, -1, -2)
-    return mean_t, symmetrize(cov_t)
-
-
-def weighted_product(means, precisions, weights=None, axis=-3):
-    """Product of Gaussians with precisions scaled by weights (paper eq. 5).
-
-    ``Λ = Σ_j w_j Λ_j`` and ``μ = Λ^{-1} Σ_j w_j Λ_j μ_j``. Scaling precisions (rather than dividing
-    covariances) keeps a zero weight exact: that factor simply drops out.
-
-    Parameters
-    ----------
-    means : ndarray of shape (..., P, ..., D)
-        Means; the product runs over ``axis`` (counted on the matrices' axes).
-    precisions : ndarray of shape (..., P, ..., D, D)
-    weights : ndarray broadcastable to (..., P, ...), default=None
-        Non-negative weights; ``None`` is the plain product.
-    axis : int, default=-3
-        The product axis of ``precisions`` (``axis + 1`` of ``means``, counted from the end).
-
-    Returns
-    -------
-    mean : ndarray of shape (..., D)
-    cov : ndarray of shape (..., D, D)
-    """
-    eta = np.einsum("...ij,...j->...i", precisions, means)
-    if weights is not None:
-        w = np.asarray(weights)
-        precisions = precisions * w[..., None, None]
-        eta = eta * w[..., None]
-    lam = symmetrize(np.sum(precisions, axis=axis))
-    h = np.sum(eta, axis=axis + 1)
-    cov = inv_spd(lam, "product precision")
-    return np.einsum("...ij,...j->...i", cov, h), cov
-
-
 def condition(mean, cov, x_in, n_in=1):
     """Gaussian of the trailing dimensions given the first ``n_in`` ones.
 

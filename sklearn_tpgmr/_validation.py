@@ -178,13 +178,13 @@ def check_frames(
     return F
 
 
-def check_times(times, n_steps, *, name="times"):
-    """Validate strictly increasing, finite time stamps, one per step."""
+def check_times(times, n_steps, *, name="times", steps_of="X"):
+    """Validate strictly increasing, finite time stamps, one per step of ``steps_of``."""
     t = _as_float_array(times, name)
     if t.ndim != 1:
         raise ValueError(f"{name} must be 1-D; found shape {t.shape}.")
     if t.shape[0] != n_steps:
-        raise ValueError(f"{name} has {t.shape[0]} stamps, but X has {n_steps} steps.")
+        raise ValueError(f"{name} has {t.shape[0]} stamps, but {steps_of} has {n_steps} steps.")
     _check_finite(t, name)
     if n_steps > 1 and not np.all(np.diff(t) > 0):
         i = int(np.argmax(np.diff(t) <= 0))

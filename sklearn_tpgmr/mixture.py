@@ -23,13 +23,11 @@ from threadpoolctl import ThreadpoolController
 
 from . import _gaussian as G
 from ._base import DemonstrationTagsMixin
+from ._em import MIN_ITER, normalize_log_prob, run_em
 from ._validation import check_demos, check_frames, check_n_components, check_times
 from .frames import to_local
 
 __all__ = ["TPGMM", "local_data"]
-
-# PbDlib runs at least this many EM iterations before testing convergence (nbMinSteps).
-_MIN_ITER = 5
 
 # A component whose effective number of points ``n_k`` falls below this is empty, and one whose
 # correlation matrix (the covariance scaled to a unit diagonal, so that the test does not depend
@@ -163,11 +161,7 @@ def _component_sums(K, P, D):
 
 def _normalize(log_prob):
     """Log-normaliser (N,) and responsibilities (K, N) of log-probabilities (K, N)."""
-    top = log_prob.max(axis=0)
-    resp = np.exp(log_prob - top)
-    total = resp.sum(axis=0)
-    resp /= total
-    return np.log(total) + top, resp
+    return normalize_log_prob(log_prob, axis=0)
 
 
 def _scatter(xt, resp, means):
@@ -378,25 +372,30 @@ def fit_tpgmm(
     reseeds = []  # (iteration, number of components re-seeded after its M-step); 0 = init
     spent = np.zeros(n_components, dtype=bool)
     weights, means, covariances = _repair(data, weights, means, covariances, 0, reseeds, spent)
-    lower_bounds = []
-    converged = False
     xt = _features(data)
     reg = _diagonal(reg_covar, D)
-    for n_iter in range(1, max_iter + 1):
-        log_norm, resp = _normalize(_log_prob(xt, weights, means, covariances))
-        weights, means, covariances = _m_step_features(xt, (P, D), resp, reg)
-        # PbDlib records the log-likelihood of the model before this M-step.
-        lower_bounds.append(float(log_norm.sum()) / N)  # the mean (np.mean's own sum)
-        if verbose:
-            print(f"EM iteration {n_iter}: average log-likelihood {lower_bounds[-1]:.6f}")
-        weights, means, covariances = _repair(
-            data, weights, means, covariances, n_iter, reseeds, spent
-        )
-        # The first comparison after a re-seeding spans it (and may go down): it is no test.
-        after = reseeds[-1][0] + 1 if reseeds else 0
-        if n_iter > max(_MIN_ITER, after) and lower_bounds[-1] - lower_bounds[-2] < tol:
-            converged = True
-            break
+
+    def e_step(params):
+        return _normalize(_log_prob(xt, *params))
+
+    def m_step(resp):
+        return _m_step_features(xt, (P, D), resp, reg)
+
+    def repair(params, n_iter):
+        count = len(reseeds)
+        params = _repair(data, *params, n_iter, reseeds, spent)
+        return params, len(reseeds) > count
+
+    (weights, means, covariances), diagnostics = run_em(
+        (weights, means, covariances),
+        e_step,
+        m_step,
+        tol=tol,
+        max_iter=max_iter,
+        repair=repair,
+        verbose=verbose,
+        stacklevel=5,  # fit_tpgmm <- _fit_mixture <- fit <- _fit_context <- caller
+    )
     if reseeds:
         warnings.warn(
             f"EM re-seeded {sum(n for _, n in reseeds)} component(s) that emptied (less than "
@@ -416,23 +415,7 @@ def fit_tpgmm(
             ConvergenceWarning,
             stacklevel=5,
         )
-    if not converged:
-        warnings.warn(
-            f"EM did not converge in max_iter={max_iter} iterations (last change of the average "
-            f"log-likelihood {lower_bounds[-1] - lower_bounds[-2]:.3g} >= tol={tol}). Increase "
-            "max_iter or tol.",
-            ConvergenceWarning,
-            stacklevel=5,  # fit_tpgmm <- _fit_mixture <- fit <- _fit_context <- caller
-        )
-    return {
-        "weights": weights,
-        "means": means,
-        "covariances": covariances,
-        "converged": converged,
-        "n_iter": n_iter,
-        "lower_bound": lower_bounds[-1],
-        "lower_bounds": np.asarray(lower_bounds),
-    }
+    return {"weights": weights, "means": means, "covariances": covariances, **diagnostics}
 
 
 def resolve_times(times, n_steps):
@@ -591,7 +574,7 @@ class TPGMM(TPGMMFitMixin, DemonstrationTagsMixin, DensityMixin, BaseEstimator):
         "reg_covar": [Interval(numbers.Real, 0.0, None, closed="left")],
         "reg_covar_scale": [StrOptions({"absolute", "relative"})],
         "tol": [Interval(numbers.Real, None, None, closed="neither")],
-        "max_iter": [Interval(numbers.Integral, _MIN_ITER + 1, None, closed="left")],
+        "max_iter": [Interval(numbers.Integral, MIN_ITER + 1, None, closed="left")],
         "random_state": ["random_state"],
         "verbose": ["verbose"],
     }

@@ -18,9 +18,10 @@ from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
 from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
+from ._em import run_em
 from ._validation import check_demos, check_frames, check_n_components, check_times
 from .frames import split
-from .mixture import _MIN_ITER, TPGMM, fit_tpgmm, resolve_times
+from .mixture import TPGMM, fit_tpgmm, resolve_times
 
 __all__ = ["MPGMM", "task_parameter_vector"]
 
@@ -96,7 +97,7 @@ def _m_step(xi, omega, resp, reg_covar):
     # With few situations the Gram matrix is rank-deficient (a fixed frame repeats the constant
     # column). A pseudo-inverse, as in PbDlib, also covers reg_covar = 0; its cut-off sits well
     # above round-off so that directions no demonstration spans get no (noisy) coefficient.
-    coef = cross @ np.linalg.pinv(G.symmetrize(gram), rtol=_GRAM_RTOL, hermitian=True)
+    coef = cross @ np.linalg.pinv(G.symmetrize(gram), rcond=_GRAM_RTOL, hermitian=True)
     diff = xi[:, None, :] - _centres(coef, omega)  # (N, K, D)
     covariances = np.einsum("nk,nki,nkj->kij", resp, diff, diff) / nk[:, None, None]
     covariances = G.symmetrize(covariances) + reg_covar * np.eye(D)
@@ -127,39 +128,28 @@ def _init_from_gmm(xi, n_params, estimator):
 
 
 def _fit_pgmm(xi, omega, estimator):
-    """EM of the parametric GMM with TP-GMM's stopping rule; returns a dict of fitted values."""
+    """EM of the parametric GMM (the package's one EM loop); returns a dict of fitted values."""
     weights, coef, covariances = _init_from_gmm(xi, omega.shape[1], estimator)
-    lower_bounds = []
-    converged = False
-    for n_iter in range(1, estimator.max_iter + 1):
-        log_prob = _estimate_log_prob(xi, omega, weights, coef, covariances)
+
+    def e_step(params):
+        log_prob = _estimate_log_prob(xi, omega, *params)
         log_norm = logsumexp(log_prob, axis=1)
-        resp = np.exp(log_prob - log_norm[:, None])
-        weights, coef, covariances = _m_step(xi, omega, resp, estimator.reg_covar)
-        # As in mixture.fit_tpgmm: the log-likelihood of the model before this M-step.
-        lower_bounds.append(float(np.mean(log_norm)))
-        if estimator.verbose:
-            print(f"PGMM EM iteration {n_iter}: average log-likelihood {lower_bounds[-1]:.6f}")
-        if n_iter > _MIN_ITER and lower_bounds[-1] - lower_bounds[-2] < estimator.tol:
-            converged = True
-            break
-    if not converged:
-        warnings.warn(
-            f"PGMM EM did not converge in max_iter={estimator.max_iter} iterations (last change "
-            f"of the average log-likelihood {lower_bounds[-1] - lower_bounds[-2]:.3g} >= "
-            f"tol={estimator.tol}). Increase max_iter or tol.",
-            ConvergenceWarning,
-            stacklevel=4,
-        )
-    return {
-        "weights": weights,
-        "centers_coef": coef,
-        "covariances": covariances,
-        "converged": converged,
-        "n_iter": n_iter,
-        "lower_bound": lower_bounds[-1],
-        "lower_bounds": np.asarray(lower_bounds),
-    }
+        return log_norm, np.exp(log_prob - log_norm[:, None])
+
+    def m_step(resp):
+        return _m_step(xi, omega, resp, estimator.reg_covar)
+
+    (weights, coef, covariances), diagnostics = run_em(
+        (weights, coef, covariances),
+        e_step,
+        m_step,
+        tol=estimator.tol,
+        max_iter=estimator.max_iter,
+        verbose=estimator.verbose,
+        name="PGMM EM",
+        stacklevel=4,  # _fit_pgmm <- fit <- _fit_context <- caller
+    )
+    return {"weights": weights, "centers_coef": coef, "covariances": covariances, **diagnostics}
 
 
 class MPGMM(TrajectoryRegressorMixin, BaseEstimator):

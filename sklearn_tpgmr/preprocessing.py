@@ -7,7 +7,7 @@ a normalised time axis first (``t = 0`` at the first sample, ``t = 1`` at the la
 
 import numpy as np
 
-from ._validation import check_positive_int
+from ._validation import check_positive_int, check_times
 
 __all__ = ["resample_demos"]
 
@@ -37,23 +37,6 @@ def interpolate_rows(u, values, grid):
     w = (grid - u[i]) / (u[i + 1] - u[i])
     w = w.reshape(w.shape + (1,) * (values.ndim - 1))
     return values[i] * (1.0 - w) + values[i + 1] * w
-
-
-def _check_times_of(t, n, name):
-    t = np.asarray(t, dtype=float)
-    if t.shape != (n,):
-        raise ValueError(
-            f"{name} must have shape ({n},) to match its demonstration; found {t.shape}."
-        )
-    if not np.all(np.isfinite(t)):
-        raise ValueError(f"{name} must be finite; found NaN or inf.")
-    if n > 1 and not np.all(np.diff(t) > 0):
-        k = int(np.argmax(np.diff(t) <= 0))
-        raise ValueError(
-            f"{name} must be strictly increasing; found {name}[{k}] = {t[k]:g} followed by "
-            f"{t[k + 1]:g}."
-        )
-    return t
 
 
 def resample_demos(demos, n_steps, *, times=None):
@@ -128,7 +111,7 @@ def resample_demos(demos, n_steps, *, times=None):
         if times is None:
             u = np.linspace(0.0, 1.0, n)
         else:
-            t = _check_times_of(times[m], n, f"times[{m}]")
+            t = check_times(times[m], n, name=f"times[{m}]", steps_of=f"demos[{m}]")
             u = (t - t[0]) / (t[-1] - t[0]) if n > 1 else np.zeros(1)
         out.append(interpolate_rows(u, demo, grid))
     return np.stack(out)

@@ -7,7 +7,8 @@ and the per-participant loop of the horticulture study; each result is compared 
 run exactly. The serialisation test needs only cloudpickle (a dependency of joblib) and always runs.
 """
 
-import logging
+import sys
+from pathlib import Path
 
 import cloudpickle
 import joblib
@@ -20,6 +21,10 @@ from sklearn_tpgmr.datasets import make_horticulture, make_reaching
 from sklearn_tpgmr.experiments import extrapolation_grid, reaching_estimators
 from sklearn_tpgmr.experiments.horticulture import run_horticulture
 from sklearn_tpgmr.model_selection import GoldenSectionSearchCV, neg_mean_euclidean_error_scorer
+
+# The cluster set-up is the benchmarks' (repository folder beside tests/).
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks.parallel import local_dask_client  # noqa: E402
 
 GAMMAS = [-4.0, -2.0, -1.0, -0.5, 0.0]
 
@@ -80,24 +85,11 @@ def test_fitted_models_and_their_arguments_round_trip_through_cloudpickle(reachi
 # -- a real cluster on loopback ------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def client():
-    distributed = pytest.importorskip(
+    pytest.importorskip(
         "distributed", reason="Dask distributed is not installed (pip install -e '.[dask]')"
     )
-    cluster = distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
-    client = distributed.Client(cluster, timeout="60s")
-    try:
-        client.wait_for_workers(2, timeout=60)
+    with local_dask_client(2) as client:
         yield client
-    finally:
-        client.close(timeout=30)
-        cluster.close(timeout=30)
 
 
 def _on_cluster(client, func):

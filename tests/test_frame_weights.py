@@ -21,6 +21,11 @@ def fitted(request, reaching):
     return TPGMR(n_components=3, fusion=request.param).fit(reaching.X, reaching.frames)
 
 
+def _affine(mean, cov, A, b):
+    """Distribution of ``A x + b`` for ``x ~ N(mean, cov)``, written out (covariance form)."""
+    return np.einsum("...ij,...j->...i", A, mean) + b, A @ cov @ np.swapaxes(A, -1, -2)
+
+
 def _frame_alone(model, frames, j):
     """Reproduction from frame ``j`` only, computed directly from the fitted local models.
 
@@ -38,11 +43,11 @@ def _frame_alone(model, frames, j):
         A_t[:, 0, 0, 0] = 1.0
         A_t[:, 0, 1:, 1:] = A
         b_t = np.concatenate([np.zeros((Q, 1)), b], axis=1)[:, None]
-        g_means, g_covs = G.affine_transform(means, covs, A_t, b_t)  # (Q, K, D)
+        g_means, g_covs = _affine(means, covs, A_t, b_t)  # (Q, K, D)
         return G.gmr(log_w, g_means[:, None], g_covs[:, None], times[None, :, None])
     mean, cov = G.gmr(log_w, means, covs, times[:, None])  # (T, d)
     cov = cov + model.reg_covar * np.eye(d)
-    return G.affine_transform(mean[None], cov[None], A[:, None], b[:, None])
+    return _affine(mean[None], cov[None], A[:, None], b[:, None])
 
 
 def test_ones_give_tpgmr_output(fitted, reaching):

@@ -48,67 +48,6 @@ def test_inv_spd_is_the_inverse(rng):
     assert_allclose(G.inv_spd(S) @ S, np.broadcast_to(np.eye(4), S.shape), atol=1e-10)
 
 
-def test_affine_transform_obeys_the_change_of_variables(rng):
-    mean, cov = rng.standard_normal(3), random_spd(rng, (), 3)
-    A, b = rng.standard_normal((3, 3)) + 2 * np.eye(3), rng.standard_normal(3)
-    mean_t, cov_t = G.affine_transform(mean, cov, A, b)
-    x = rng.standard_normal((6, 3))
-    # p_y(A x + b) = p_x(x) / |det A|
-    lhs = G.log_pdf(x @ A.T + b, mean_t, cov_t)
-    rhs = G.log_pdf(x, mean, cov) - np.log(abs(np.linalg.det(A)))
-    assert_allclose(lhs, rhs, rtol=1e-10)
-    assert_allclose(cov_t, cov_t.T, rtol=0, atol=0)
-
-
-def test_product_of_two_gaussians_matches_the_direct_formula(rng):
-    m1, m2 = rng.standard_normal((2, 3))
-    S1, S2 = random_spd(rng, (2,), 3)
-    mean, cov = G.weighted_product(np.stack([m1, m2]), np.linalg.inv(np.stack([S1, S2])), axis=-3)
-    # Covariance form, independent of the precision form the library uses.
-    gain = S1 @ np.linalg.inv(S1 + S2)
-    assert_allclose(mean, m1 + gain @ (m2 - m1), rtol=1e-10)
-    assert_allclose(cov, S1 - gain @ S1, rtol=1e-10)
-    # And the product density is that Gaussian up to a constant.
-    x = rng.standard_normal((7, 3))
-    ratio = (
-        multivariate_normal(m1, S1).logpdf(x)
-        + multivariate_normal(m2, S2).logpdf(x)
-        - multivariate_normal(mean, cov).logpdf(x)
-    )
-    assert_allclose(ratio, ratio[0], rtol=1e-10)
-
-
-def test_weighted_product_scales_precisions(rng):
-    means = rng.standard_normal((2, 2))
-    covs = random_spd(rng, (2,), 2)
-    alpha = np.array([0.3, 2.5])
-    mean, cov = G.weighted_product(means, np.linalg.inv(covs), alpha)
-    # N(μ_j, Σ_j / α_j) multiplied by the covariance form.
-    S1, S2 = covs[0] / alpha[0], covs[1] / alpha[1]
-    gain = S1 @ np.linalg.inv(S1 + S2)
-    assert_allclose(mean, means[0] + gain @ (means[1] - means[0]), rtol=1e-10)
-    assert_allclose(cov, S1 - gain @ S1, rtol=1e-10)
-
-
-def test_zero_weight_drops_a_factor_exactly(rng):
-    means = rng.standard_normal((2, 3))
-    covs = random_spd(rng, (2,), 3)
-    mean, cov = G.weighted_product(means, np.linalg.inv(covs), np.array([1.0, 0.0]))
-    assert_allclose(mean, means[0], rtol=1e-12)
-    assert_allclose(cov, covs[0], rtol=1e-12)
-
-
-def test_weighted_product_broadcasts_over_batches(rng):
-    means = rng.standard_normal((4, 2, 3))  # (batch, P, D)
-    precisions = G.inv_spd(random_spd(rng, (4, 2), 3))
-    mean, cov = G.weighted_product(means, precisions)
-    assert mean.shape == (4, 3) and cov.shape == (4, 3, 3)
-    for i in range(4):
-        m_i, c_i = G.weighted_product(means[i], precisions[i])
-        assert_allclose(mean[i], m_i, rtol=1e-12)
-        assert_allclose(cov[i], c_i, rtol=1e-12)
-
-
 @pytest.mark.parametrize("n_in", [1, 2])
 def test_condition_matches_scipy_conditional_density(rng, n_in):
     D = 4

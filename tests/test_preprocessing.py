@@ -51,7 +51,7 @@ def test_validation_message_points_here_and_output_fits():
         ([np.zeros(5)], {}, r"demos\[0\] must have shape \(n_samples, n_features\)"),
         ([np.array([[0.0], [np.nan]])], {}, r"demos\[0\] must be finite.*row 1"),
         ([np.zeros((3, 1))], {"times": [[0.0, 2.0, 1.0]]}, r"times\[0\] must be strictly"),
-        ([np.zeros((3, 1))], {"times": [[0.0, 1.0]]}, r"times\[0\] must have shape \(3,\)"),
+        ([np.zeros((3, 1))], {"times": [[0.0, 1.0]]}, r"times\[0\] has 2 stamps, but demos\[0\]"),
         ([np.zeros((3, 1))], {"times": []}, "times has 0 entries"),
     ],
 )
