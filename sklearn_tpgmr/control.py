@@ -105,6 +105,9 @@ class TrackingPlan(NamedTuple):
         Feedback gains ``K_t`` from the backward Riccati recursion.
     times : ndarray of shape (n_steps,)
         The time stamps of the plan.
+    columns : ndarray of int
+        The columns of the reproduction the plan tracks (its ``n_dims``): all of a Euclidean
+        reproduction's, all but the quaternion's of a pose model's.
 
     Examples
     --------
@@ -122,6 +125,7 @@ class TrackingPlan(NamedTuple):
     commands: np.ndarray
     gains: np.ndarray
     times: np.ndarray
+    columns: np.ndarray
 
     @property
     def positions(self):
@@ -134,6 +138,45 @@ class TrackingPlan(NamedTuple):
         if self.states.shape[-2] < 2:
             return np.zeros_like(self.positions)
         return self.states[..., 1, :]
+
+    def trajectories(self, mean):
+        """The reference with its tracked columns replaced by the planned positions.
+
+        For a pose model the quaternion columns stay the reference's: state trajectories to
+        replay, e.g. through the Sawyer adapter's ``inverse_transform``.
+
+        Parameters
+        ----------
+        mean : array-like of shape (n_queries, n_steps, n_features)
+            The reproductions the plan was made from.
+
+        Returns
+        -------
+        states : ndarray of shape (n_queries, n_steps, n_features)
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from sklearn_tpgmr.control import LQTracker
+        >>> t = np.linspace(0.0, 1.0, 11)
+        >>> mean = np.zeros((1, 11, 8))  # [x, y, z, qx, qy, qz, qw, hand]
+        >>> mean[..., 6] = 1.0
+        >>> cov = np.broadcast_to(np.eye(7), (1, 11, 7, 7))  # tangent space: 7 x 7
+        >>> plan = LQTracker().plan(mean, cov, t, orientation=3, x0=[0.1, 0, 0, 0])
+        >>> plan.columns.tolist()
+        [0, 1, 2, 7]
+        >>> states = plan.trajectories(mean)
+        >>> states[0, 0].tolist()
+        [0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+        """
+        states = np.array(mean, dtype=float)
+        if states.shape[:2] != self.states.shape[:2]:
+            raise ValueError(
+                f"mean must have {self.states.shape[:2]} queries and steps, as the plan; found "
+                f"shape {states.shape}."
+            )
+        states[..., self.columns] = self.positions
+        return states
 
     def command(self, step, state):
         """The feedback command at ``step`` for measured states: ``K (x̂ - x) + u_ff``.
@@ -239,7 +282,7 @@ class LQTracker:
             raise ValueError(f"control_weight must be positive; found {r.tolist()}.")
         return order, np.broadcast_to(r, (n_dims,)).astype(float)
 
-    def plan(self, mean, cov, times, *, x0=None, via_points=None):
+    def plan(self, mean, cov, times, *, x0=None, via_points=None, orientation=None):
         """Plan controller-ready trajectories that track reproductions.
 
         Parameters
@@ -261,6 +304,15 @@ class LQTracker:
             ``precision`` (a float, a diagonal of shape ``(n_dims,)``, or a matrix
             ``(n_dims, n_dims)``, symmetric positive definite). A precision ``1/s²`` asks for the
             point within about ``s`` where the reproduction is much looser.
+        orientation : int, array-like of 4 int or None, default=None
+            For a pose model's reproduction, the columns of ``mean`` holding its unit
+            quaternion (as the estimator's ``orientation``): the first of four consecutive
+            columns, or their indices. The plan then tracks the other columns (positions, hand)
+            with the matching rows of ``cov``, which is in the tangent space
+            ``(n_features - 1)``-square with the three rotation-vector coordinates in the
+            quaternion's place. The orientation is left to the reference: not tracked, not
+            started from the robot's orientation, no gains; ``x0`` and via-points are over the
+            tracked columns.
 
         Returns
         -------
@@ -280,6 +332,7 @@ class LQTracker:
         >>> plan.positions[0, 100].round(2).tolist()
         [0.5, 0.0]
         """
+        mean, cov, columns = _euclidean_part(mean, cov, orientation)
         mean, cov, times = _check_reference(mean, cov, times)
         n_queries, n_steps, n_dims = mean.shape
         order, r = self._check_params(n_dims)
@@ -300,10 +353,43 @@ class LQTracker:
             commands,
             np.ascontiguousarray(gains.transpose(3, 0, 1, 2)).reshape(shape),
             times.copy(),
+            columns,
         )
 
 
 # -- validation -----------------------------------------------------------------------------------
+def _euclidean_part(mean, cov, orientation):
+    """The columns to track: all, or for a pose reproduction all but the quaternion's."""
+    mean = _as_float_array(mean, "mean")
+    columns = np.arange(mean.shape[-1] if mean.ndim else 0)
+    if orientation is None:
+        return mean, cov, columns
+    n = columns.shape[0]
+    quat = np.atleast_1d(np.asarray(orientation))
+    if quat.shape == (1,) and np.issubdtype(quat.dtype, np.integer):
+        quat = quat[0] + np.arange(4)
+    if (
+        quat.shape != (4,)
+        or not np.issubdtype(quat.dtype, np.integer)
+        or np.any(np.diff(quat) != 1)
+        or quat[0] < 0
+        or quat[-1] >= n
+    ):
+        raise ValueError(
+            "orientation must name four consecutive quaternion columns of mean, as the first "
+            f"index (an int) or the four indices, within its {n} columns; found {orientation!r}."
+        )
+    cov = _as_float_array(cov, "cov")
+    if cov.shape[-2:] != (n - 1, n - 1):
+        raise ValueError(
+            f"cov of a pose reproduction must be ({n - 1}, {n - 1}) per step (the tangent "
+            f"space, as predict(..., return_cov=True) gives); found {cov.shape}."
+        )
+    keep = np.setdiff1d(columns, quat)
+    tangent = np.r_[np.arange(quat[0]), np.arange(quat[0] + 3, n - 1)]
+    return mean[..., keep], cov[..., tangent[:, None], tangent], keep
+
+
 def _check_reference(mean, cov, times):
     mean = _as_float_array(mean, "mean")
     if mean.ndim != 3:

@@ -342,3 +342,34 @@ def test_inputs_are_not_modified():
     for a, b in zip((mean, cov, times), copies, strict=True):
         assert_array_equal(a, b)
     assert_array_equal(point, 0.0)
+
+
+def test_a_pose_reproduction_tracks_positions_and_hand_and_keeps_the_orientation():
+    """Layout [x, y, z, qx, qy, qz, qw, hand]; tangent covariances [x, y, z, ωx, ωy, ωz, hand]."""
+    rng = np.random.default_rng(5)
+    euclid, cov_e, times = random_reference(rng, n_queries=2, n_steps=20, n_dims=4)
+    quat = rng.standard_normal((2, 20, 4))
+    quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+    mean = np.concatenate([euclid[..., :3], quat, euclid[..., 3:]], axis=-1)
+    cov = np.zeros((2, 20, 7, 7))
+    tangent = [0, 1, 2, 6]
+    cov[:, :, np.array(tangent)[:, None], tangent] = cov_e
+    cov[..., [3, 4, 5], [3, 4, 5]] = 0.01  # orientation block: ignored by the tracker
+    x0 = rng.standard_normal((2, 4))
+    tracker = LQTracker()
+    for orientation in (3, [3, 4, 5, 6]):
+        plan = tracker.plan(mean, cov, times, x0=x0, orientation=orientation)
+        alone = tracker.plan(euclid, cov_e, times, x0=x0)
+        assert_array_equal(plan.columns, [0, 1, 2, 7])
+        assert_allclose(plan.states, alone.states, rtol=1e-13, atol=1e-13)
+        states = plan.trajectories(mean)
+        assert_array_equal(states[..., 3:7], quat)
+        assert_array_equal(states[..., [0, 1, 2, 7]], plan.positions)
+    with pytest.raises(ValueError, match="orientation must name four consecutive"):
+        tracker.plan(mean, cov, times, orientation=5)
+    with pytest.raises(ValueError, match="orientation must name four consecutive"):
+        tracker.plan(mean, cov, times, orientation=[3, 4, 6, 7])
+    with pytest.raises(ValueError, match=r"cov of a pose reproduction must be \(7, 7\)"):
+        tracker.plan(mean, cov[..., :6, :6], times, orientation=3)
+    with pytest.raises(ValueError, match="queries and steps"):
+        plan.trajectories(mean[:1])

@@ -6,6 +6,7 @@ ORDER = [
     "plot_alpha_vs_gamma.py",
     "plot_extrapolation_grid.py",
     "plot_tuning_gamma.py",
+    "plot_lqt_tracking.py",
     "plot_sawyer_pipeline.py",
     "plot_save_load.py",
 ]
