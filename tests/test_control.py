@@ -373,3 +373,35 @@ def test_a_pose_reproduction_tracks_positions_and_hand_and_keeps_the_orientation
         tracker.plan(mean, cov[..., :6, :6], times, orientation=3)
     with pytest.raises(ValueError, match="queries and steps"):
         plan.trajectories(mean[:1])
+
+
+def test_a_plan_replays_through_the_sawyer_adapter_with_velocities(tmp_path):
+    """Planned positions and velocities written by inverse_transform, read back consistent."""
+    from sklearn_tpgmr.adapters import SawyerTrajectoryAdapter, read_recording
+    from sklearn_tpgmr.datasets import make_horticulture
+
+    study = make_horticulture(n_participants=1, random_state=0)
+    adapter = SawyerTrajectoryAdapter(n_steps=80, position_scale=100.0)
+    states = adapter.fit_transform(study.recordings[0])
+    frames = adapter.frames_for(study.targets[0], study.bucket, study.home)
+    model = TPGMR(n_components=4).fit(states, frames)
+    mean, cov = model.predict(frames[:2], return_cov=True)
+    replay_times = np.linspace(0.0, adapter.duration_, 80)  # the poses' time stamps
+    plan = LQTracker().plan(mean, cov, replay_times, x0=mean[:, 0] + 1.0)  # 1 cm off
+    poses = adapter.inverse_transform(
+        plan.trajectories(mean), path=tmp_path, velocities=plan.velocities[..., :3]
+    )
+    assert poses.shape == (2, 80, 12)
+    files = sorted(tmp_path.glob("*.csv"))
+    assert files[0].read_text().splitlines()[0] == "time,x,y,z,qx,qy,qz,qw,hand,vx,vy,vz"
+    written = np.loadtxt(files[1], delimiter=",", skiprows=1)
+    assert_array_equal(written, poses[1])
+    assert_array_equal(read_recording(files[1]), poses[1, :, :9])  # readers skip the velocities
+    assert_allclose(poses[..., 1:4], plan.positions[..., :3] / 100.0, rtol=1e-12)
+    # Constant acceleration over each step: the mean velocity of a step is its end points' mean.
+    dt = np.diff(poses[0, :, 0])
+    step_speed = np.diff(poses[..., 1:4], axis=1) / dt[:, None]
+    assert_allclose(step_speed, 0.5 * (poses[:, 1:, 9:] + poses[:, :-1, 9:]), atol=1e-9)
+    assert np.abs(poses[..., 9:]).max() > 0.01  # they move
+    with pytest.raises(ValueError, match=r"velocities must have shape \(2, 80, 3\)"):
+        adapter.inverse_transform(plan.trajectories(mean), velocities=plan.velocities)

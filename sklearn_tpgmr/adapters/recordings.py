@@ -251,7 +251,7 @@ def read_recording(
     return np.column_stack([r.time, r.position, r.quaternion, r.hand])
 
 
-def write_recording(path, recording, *, hand="hand"):
+def write_recording(path, recording, *, hand="hand", extra=()):
     """Write one recording ``(n_samples, 9)`` as a plain CSV ``time,x,y,z,qx,qy,qz,qw,hand``.
 
     Values are written with 17 significant digits, so reading the file back gives the same
@@ -262,7 +262,10 @@ def write_recording(path, recording, *, hand="hand"):
     path : str or path-like
     recording : array-like of shape (n_samples, 9)
     hand : str, default="hand"
-        Header of the last column.
+        Header of the hand column.
+    extra : sequence of str, default=()
+        Headers of more columns after the nine (``recording`` then has ``9 + len(extra)``), e.g.
+        ``("vx", "vy", "vz")`` for velocities; readers ignore them.
 
     Returns
     -------
@@ -287,12 +290,13 @@ def write_recording(path, recording, *, hand="hand"):
     True
     """
     recording = np.asarray(recording, dtype=float)
-    if recording.ndim != 2 or recording.shape[1] != len(PLAIN_COLUMNS):
+    n_columns = len(PLAIN_COLUMNS) + len(extra)
+    if recording.ndim != 2 or recording.shape[1] != n_columns:
         raise ValueError(
-            f"recording must have shape (n_samples, {len(PLAIN_COLUMNS)}); found {recording.shape}."
+            f"recording must have shape (n_samples, {n_columns}); found {recording.shape}."
         )
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    header = ",".join(PLAIN_COLUMNS[:-1] + (hand,))
+    header = ",".join(PLAIN_COLUMNS[:-1] + (hand, *extra))
     np.savetxt(path, recording, delimiter=",", header=header, comments="", fmt="%.17g")
     return path

@@ -24,6 +24,9 @@ from ._raw import is_path
 from .recordings import load_recording, write_recording
 from .rotations import continuous_rotvec, quaternions_from_rotvec
 
+# Headers of the optional velocity columns of a replay file, after the nine pose columns.
+_VELOCITY_COLUMNS = ("vx", "vy", "vz")
+
 __all__ = ["SawyerTrajectoryAdapter"]
 
 
@@ -277,7 +280,7 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
         t = grid[None, :] * np.array([r.time[-1] for r in recordings])[:, None]
         return np.concatenate([t[..., None], pos, quat, hand[..., None]], axis=-1)
 
-    def inverse_transform(self, X, *, path=None):
+    def inverse_transform(self, X, *, path=None, velocities=None):
         """Turn state trajectories back into poses, optionally written as plain CSVs.
 
         Parameters
@@ -287,12 +290,19 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
         path : str, path-like or sequence of them, default=None
             Where to write the poses as plain CSVs (``time,x,y,z,qx,qy,qz,qw,hand``, ready to
             replay): a directory (files ``demo_000.csv``, ...) or one file name per trajectory.
+        velocities : array-like of shape (n_trajectories, n_steps, 3) or (n_steps, 3), default=None
+            Linear velocities of the positions, written as three more columns ``vx, vy, vz``: in
+            the states' position unit per second of the poses' time
+            (``np.linspace(0, duration_, n_steps)``), e.g. the velocities of a
+            :class:`~sklearn_tpgmr.control.LQTracker` plan over those time stamps. Divided by
+            ``position_scale`` like the positions.
 
         Returns
         -------
         poses : ndarray of shape (n_trajectories, n_steps, 9) or (n_steps, 9)
             ``time`` (``np.linspace(0, duration_, n_steps)``), positions in the recordings' unit,
-            unit quaternions ``(x, y, z, w)`` (sign-continuous, first with ``w >= 0``), hand.
+            unit quaternions ``(x, y, z, w)`` (sign-continuous, first with ``w >= 0``), hand;
+            12 columns with ``velocities``, the last three ``vx, vy, vz``.
         """
         check_is_fitted(self)
         S = np.asarray(X, dtype=float)
@@ -312,9 +322,23 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
             [t, S[..., :3] / self.position_scale, quaternions_from_rotvec(S[..., 3:6]), S[..., 6:]],
             axis=-1,
         )
+        if velocities is not None:
+            poses = np.concatenate([poses, self._velocities(velocities, S.shape)], axis=-1)
         if path is not None:
             self._write(poses, path)
         return poses[0] if single else poses
+
+    def _velocities(self, velocities, shape):
+        V = np.asarray(velocities, dtype=float)
+        V = V[None] if V.ndim == 2 else V
+        if V.shape != shape[:2] + (3,):
+            raise ValueError(
+                f"velocities must have shape {shape[:2] + (3,)} (vx, vy, vz of every step of X); "
+                f"found {np.shape(velocities)}."
+            )
+        if not np.all(np.isfinite(V)):
+            raise ValueError("velocities must be finite; found NaN or inf.")
+        return V / self.position_scale
 
     def _write(self, poses, path):
         if is_path(path):
@@ -330,7 +354,9 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
                     f"path lists {len(files)} files for {poses.shape[0]} trajectories."
                 )
         for file, pose in zip(files, poses, strict=True):
-            write_recording(file, pose, hand=self.hand)
+            write_recording(
+                file, pose, hand=self.hand, extra=_VELOCITY_COLUMNS[: pose.shape[-1] - 9]
+            )
         return files
 
     def get_feature_names_out(self, input_features=None):
