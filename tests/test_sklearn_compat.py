@@ -11,17 +11,13 @@ of them fails for that reason and no other.
 """
 
 import inspect
-import io
-import pickle
 import re
 
-import joblib
 import numpy as np
 import pytest
 from conftest import make_demos
-from numpy.testing import assert_allclose, assert_array_equal
+from numpy.testing import assert_allclose
 from sklearn.base import clone
-from sklearn.exceptions import NotFittedError
 from sklearn.model_selection import GridSearchCV, KFold, LeaveOneOut, cross_val_score
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import FunctionTransformer
@@ -34,6 +30,11 @@ TWO_D_ERROR = r"X must be a 3-D array of shape \(n_demos, n_steps, n_features\);
 _TWO_D = "feeds 2-D X (n_samples, n_features); the estimator needs (n_demos, n_steps, n_features)"
 
 
+def _in_contract(check):
+    """Where the contract suite checks a guarantee on 3-D data."""
+    return f"test_contract.py::{check}"
+
+
 def _reason(guarantee, test):
     return f"{_TWO_D} and frames. The 3-D version of '{guarantee}': {test}."
 
@@ -41,14 +42,21 @@ def _reason(guarantee, test):
 _COMMON = {
     "check_fit_score_takes_y": _reason("fit/score take y", "test_fit_and_score_take_frames_as_y"),
     "check_estimators_overwrite_params": _reason(
-        "fit leaves params alone", "test_fit_does_not_change_the_parameters"
+        "fit leaves params alone", _in_contract("check_fit_sets_only_fitted_attributes")
     ),
     "check_dont_overwrite_parameters": _reason(
-        "fit sets only trailing-underscore attributes", "test_fit_sets_only_fitted_attributes"
+        "fit sets only trailing-underscore attributes",
+        _in_contract("check_fit_sets_only_fitted_attributes"),
     ),
-    "check_estimators_fit_returns_self": _reason("fit returns self", "test_fit_returns_self"),
-    "check_readonly_memmap_input": _reason("read-only input", "test_input_layouts_and_dtypes"),
-    "check_n_features_in_after_fitting": _reason("n_features_in_", "test_n_features_in"),
+    "check_estimators_fit_returns_self": _reason(
+        "fit returns self", _in_contract("check_fit_returns_self")
+    ),
+    "check_readonly_memmap_input": _reason(
+        "read-only input", _in_contract("check_read_only_and_f_ordered_input")
+    ),
+    "check_n_features_in_after_fitting": _reason(
+        "n_features_in_", _in_contract("check_n_features_in")
+    ),
     "check_positive_only_tag_during_fit": _reason(
         "negative values are accepted", "every test (the demos have negative coordinates)"
     ),
@@ -59,18 +67,20 @@ _COMMON = {
     ),
     "check_pipeline_consistency": _reason("in a Pipeline", "test_pipeline_final_step"),
     "check_estimators_nan_inf": _reason("NaN/inf rejected", "test_validation.py 'nan X', 'inf X'"),
-    "check_estimators_pickle": _reason("pickle round trip", "test_pickle_joblib_skops_round_trip"),
+    "check_estimators_pickle": _reason(
+        "pickle round trip", _in_contract("check_pickle_and_skops_round_trip")
+    ),
     "check_estimators_pickle(readonly_memmap=True)": _reason(
-        "pickle round trip", "test_pickle_joblib_skops_round_trip"
+        "pickle round trip", _in_contract("check_pickle_and_skops_round_trip")
     ),
     "check_f_contiguous_array_estimator": _reason(
-        "F-ordered input", "test_input_layouts_and_dtypes"
+        "F-ordered input", _in_contract("check_read_only_and_f_ordered_input")
     ),
     "check_methods_sample_order_invariance": _reason(
-        "order of samples", "test_order_of_queries_and_demos_does_not_matter"
+        "order of samples", _in_contract("check_sample_order_invariance")
     ),
     "check_methods_subset_invariance": _reason(
-        "predicting on subsets", "test_predict_on_subsets_equals_predict_on_all"
+        "predicting on subsets", _in_contract("check_subset_invariance")
     ),
     "check_fit2d_1sample": _reason(
         "one sample", "test_one_demonstration_and_one_feature (a single demo is valid input)"
@@ -79,11 +89,13 @@ _COMMON = {
         "one feature", "test_one_demonstration_and_one_feature (one feature is valid input)"
     ),
     "check_dict_unchanged": _reason(
-        "predict leaves __dict__ alone", "test_methods_do_not_change_the_estimator"
+        "predict leaves __dict__ alone", _in_contract("check_methods_leave_the_model_alone")
     ),
-    "check_fit_idempotent": _reason("refit gives the same result", "test_refit_is_idempotent"),
-    "check_fit_check_is_fitted": _reason("check_is_fitted", "test_not_fitted_before_fit"),
-    "check_n_features_in": _reason("n_features_in_", "test_n_features_in"),
+    "check_fit_idempotent": _reason(
+        "refit gives the same result", _in_contract("check_refit_is_idempotent")
+    ),
+    "check_fit_check_is_fitted": _reason("check_is_fitted", _in_contract("check_not_fitted")),
+    "check_n_features_in": _reason("n_features_in_", _in_contract("check_n_features_in")),
     "check_fit2d_predict1d": _reason(
         "1-D input to predict is rejected", "test_validation.py 'frames ndim'"
     ),
@@ -103,7 +115,7 @@ _REGRESSOR = {
     ),
     "check_supervised_y_2d": _reason("y shapes", "test_validation.py 'frames ndim'"),
     "check_regressors_int": _reason("int input", "test_input_layouts_and_dtypes"),
-    "check_non_transformer_estimators_n_iter": _reason("n_iter_ >= 1", "test_n_features_in"),
+    "check_non_transformer_estimators_n_iter": _reason("n_iter_ >= 1", "test_fitted_counts"),
 }
 EXPECTED_FAILED_CHECKS = {"TPGMR": {**_COMMON, **_REGRESSOR}, "TPGMM": _COMMON}
 
@@ -214,10 +226,6 @@ def estimator(request):
     return clone(ESTIMATORS[request.param])
 
 
-def test_fit_returns_self(estimator, data):
-    assert estimator.fit(*data) is estimator
-
-
 def test_fit_and_score_take_frames_as_y(estimator, data):
     # Pipeline and the model-selection tools pass y positionally: frames take its place.
     X, F = data
@@ -228,90 +236,29 @@ def test_fit_and_score_take_frames_as_y(estimator, data):
     assert not hasattr(estimator, "decision_function")
 
 
-def test_refit_is_idempotent(estimator, data):
-    X, F = data
-    first = [o.copy() for o in outputs(estimator.fit(X, F), X, F)]
-    X_other, F_other = make_demos(4, 24, random_state=1)
-    estimator.fit(X_other, F_other)
-    again = outputs(estimator.fit(X, F), X, F)
-    for a, b in zip(first, again, strict=True):
-        assert_array_equal(a, b)
-    fresh = clone(estimator).fit(X, F)
-    assert_same_model(fresh, estimator, rtol=0, atol=0)
-
-
-def test_fit_does_not_change_the_parameters(estimator, data):
-    before = joblib.hash(estimator.get_params())
-    params = estimator.get_params()
-    estimator.fit(*data)
-    assert joblib.hash(estimator.get_params()) == before
-    for key, value in params.items():
-        assert estimator.get_params()[key] is value, key
-
-
-def test_fit_sets_only_fitted_attributes(estimator, data):
-    before = set(vars(estimator))
-    estimator.fit(*data)
-    public = {k for k in set(vars(estimator)) - before if not k.startswith("_")}
-    assert public and all(k.endswith("_") for k in public), public
-
-
-def test_methods_do_not_change_the_estimator(estimator, data):
+def test_fitted_counts(estimator, data):
     X, F = data
     estimator.fit(X, F)
-    state = joblib.hash(vars(estimator))
-    outputs(estimator, X, F)
-    if isinstance(estimator, TPGMR):
-        estimator.predict(F, times=estimator.times_[::3])
-        estimator.predict(F, frame_weights=[0.2, 1.0])
-    assert joblib.hash(vars(estimator)) == state
-
-
-def test_not_fitted_before_fit(estimator, data):
-    X, F = data
-    methods = ["score"] + (["predict"] if isinstance(estimator, TPGMR) else ["score_samples"])
-    for method in methods:
-        args = (F,) if method == "predict" else (X, F)
-        with pytest.raises(NotFittedError):
-            getattr(estimator, method)(*args)
-
-
-def test_n_features_in(estimator, data):
-    X, F = data
-    estimator.fit(X, F)
-    assert estimator.n_features_in_ == 2 and estimator.n_frames_in_ == 2
+    assert estimator.n_frames_in_ == 2
     assert estimator.n_iter_ >= 1
     assert isinstance(estimator.converged_, bool)
 
 
-def test_order_of_queries_and_demos_does_not_matter(estimator, data):
+def test_order_of_demos_does_not_change_the_model(estimator, data):
+    # The order of the queries is the contract suite's; here the order of the training demos.
     X, F = data
+    if estimator.init_params != "time":
+        pytest.skip("k-means' seeding depends on the order of the points")
     perm = np.random.default_rng(0).permutation(X.shape[0])
     model = clone(estimator).fit(X, F)
-    if estimator.init_params == "time":  # k-means' seeding depends on the order of the points
-        assert_same_model(clone(estimator).fit(X[perm], F[perm]), model, rtol=1e-9, atol=1e-12)
-    for a, b in zip(outputs(model, X[perm], F[perm])[:-1], outputs(model, X, F)[:-1], strict=True):
-        assert_allclose(a, b[perm], rtol=1e-12, atol=1e-14)
-
-
-def test_predict_on_subsets_equals_predict_on_all(estimator, data):
-    X, F = data
-    model = estimator.fit(X, F)
-    whole = outputs(model, X, F)[:-1]
-    parts = [outputs(model, X[s], F[s])[:-1] for s in (slice(0, 2), slice(2, 5))]
-    for i, w in enumerate(whole):
-        assert_allclose(np.concatenate([p[i] for p in parts]), w, rtol=1e-12, atol=1e-14)
+    assert_same_model(clone(estimator).fit(X[perm], F[perm]), model, rtol=1e-9, atol=1e-12)
 
 
 def test_input_layouts_and_dtypes(estimator, data):
     X, F = data
     reference = clone(estimator).fit(X, F)
-    X_ro, F_ro = X.copy(), F.copy()
-    X_ro.setflags(write=False)
-    F_ro.setflags(write=False)
+    # Read-only and F-ordered input: test_contract.py::check_read_only_and_f_ordered_input.
     variants = {
-        "read-only": (X_ro, F_ro),
-        "F-ordered": (np.asfortranarray(X), np.asfortranarray(F)),
         "lists": (X.tolist(), F.tolist()),
         "object": (X.astype(object), F.astype(object)),
     }
@@ -336,26 +283,6 @@ def test_one_demonstration_and_one_feature(estimator):
     assert model.n_features_in_ == 1 and model.means_.shape[-1] == 2
 
 
-def test_pickle_joblib_skops_round_trip(estimator, data):
-    X, F = data
-    model = estimator.fit(X, F)
-    expected = outputs(model, X, F)
-    buffer = io.BytesIO()
-    joblib.dump(model, buffer)
-    buffer.seek(0)
-    loaded = [pickle.loads(pickle.dumps(model)), joblib.load(buffer)]
-    sio = pytest.importorskip("skops.io")
-    dumped = sio.dumps(model)
-    # The fitted state is arrays and plain values: the only type to trust is the estimator's own.
-    untrusted = sio.get_untrusted_types(data=dumped)
-    assert untrusted == [f"{type(model).__module__}.{type(model).__name__}"]
-    loaded.append(sio.loads(dumped, trusted=untrusted))
-    for other in loaded:
-        assert type(other) is type(model)
-        for a, b in zip(outputs(other, X, F), expected, strict=True):
-            assert_array_equal(a, b)
-
-
 @pytest.mark.parametrize("Estimator", [TPGMR, TPGMM])
 def test_documented_attributes_are_the_fitted_ones(Estimator, data):
     doc = Estimator.__doc__
@@ -364,32 +291,6 @@ def test_documented_attributes_are_the_fitted_ones(Estimator, data):
     model = Estimator(2).fit(*data)
     fitted = {k for k in vars(model) if k.endswith("_") and not k.startswith("_")}
     assert documented == fitted
-
-
-def test_clone_get_and_set_params(data):
-    model = TPGMR(4, fusion="gmr", reg_covar=1e-6, random_state=3).fit(*data)
-    twin = clone(model)
-    assert twin.get_params() == model.get_params()
-    assert not hasattr(twin, "means_")
-    assert set(TPGMR().get_params()) == {
-        "n_components",
-        "times",
-        "fusion",
-        "init_params",
-        "reg_covar",
-        "reg_covar_scale",
-        "tol",
-        "max_iter",
-        "random_state",
-        "verbose",
-        "batch_size",
-        "n_jobs",
-    }
-    assert twin.set_params(n_components=2, fusion="product") is twin
-    assert twin.n_components == 2 and twin.fusion == "product"
-    with pytest.raises(ValueError, match="Invalid parameter 'bogus'"):
-        twin.set_params(bogus=1)
-    assert repr(TPGMR(fusion="gmr")) == "TPGMR(fusion='gmr')"
 
 
 def test_cross_val_score_is_the_leave_one_out_protocol(data):
