@@ -160,13 +160,15 @@ def test_parameter_errors(kwargs, match):
 
 
 def test_noise_free_option():
-    quiet = make_horticulture(
-        n_participants=1, random_state=2, sensor_noise=0.0, orientation_noise=0.0
-    )
-    rec = quiet.recordings[0][0]
-    h = rec[:, 8]
-    still = rec[np.argmax(h > 0.5) - 3 : np.argmax(h > 0.5) + 3, 1:4]
-    assert np.ptp(still, axis=0).max() < 0.003  # holding still at the grasp
+    def still_spread(**noise):
+        """Largest spread of the positions over the six samples around the grasp."""
+        rec = make_horticulture(n_participants=1, random_state=2, **noise).recordings[0][0]
+        k = np.argmax(rec[:, 8] > 0.5)
+        return np.ptp(rec[k - 3 : k + 3, 1:4], axis=0).max()
+
+    quiet = still_spread(sensor_noise=0.0, orientation_noise=0.0)
+    assert quiet < 2e-4  # holding still at the grasp: only the slow approach is left
+    assert still_spread() > 5 * quiet  # the default sensor noise (0.5 mm) is what it removes
 
 
 def test_load_horticulture_names_a_malformed_manifest(tmp_path):

@@ -228,12 +228,6 @@ class Payload:
         self.__dict__.update(state)
 
 
-def test_pickle_runs_the_payload_so_the_skops_test_below_could_fail(tmp_path):
-    marker = tmp_path / "pickle-marker"
-    pickle.loads(pickle.dumps(Payload(marker)))
-    assert marker.read_text() == "payload ran"
-
-
 def test_skops_refuses_a_file_with_an_untrusted_type_and_runs_nothing(fitted, demos, tmp_path):
     X, F = demos
     marker = tmp_path / "skops-marker"

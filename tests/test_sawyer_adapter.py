@@ -249,8 +249,8 @@ def test_continuous_rotvec_is_the_nearest_equivalent():
 
 def test_reference_puts_every_demo_on_the_same_side_of_the_wrap():
     down = Rotation.from_quat([0.0, 1.0, 0.0, 0.0])  # pointing down: angle π
-    tilts = [Rotation.from_rotvec([0.0, 0.0, 0.05]), Rotation.from_rotvec([0.0, 0.0, -0.05])]
-    # scipy's rotation vectors of these two lie on opposite sides of the wrap
+    # π ± 0.05 about y: scipy's rotation vectors (angle <= π) lie on opposite sides of the wrap
+    tilts = [Rotation.from_rotvec([0.0, 0.05, 0.0]), Rotation.from_rotvec([0.0, -0.05, 0.0])]
     canonical = np.array([(tl * down).as_rotvec() for tl in tilts])
     assert np.linalg.norm(canonical[0] - canonical[1]) > 5
     t = np.linspace(0, 1, 20)

@@ -16,6 +16,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 from sklearn.utils import Bunch, check_random_state
 
+from .._compat import canonical_quaternions
 from .._validation import check_positive_int
 from ..adapters.recordings import PLAIN_COLUMNS, write_recording
 
@@ -166,7 +167,7 @@ def _demo(rng, plant, p, rate, sensor_noise, orientation_noise):
     # Sensor noise on the measured pose.
     pos = pos + rng.normal(0.0, sensor_noise, pos.shape)
     rot = Rotation.from_rotvec(rng.normal(0.0, np.radians(0.1), (n, 3))) * rot
-    quat = rot.as_quat(canonical=True)  # as a controller reports it: w >= 0, so signs flip
+    quat = canonical_quaternions(rot)  # as a controller reports it: w >= 0, so signs flip
     closes = edges[2] + 0.5 * durations[2]
     opens = edges[5] + 0.5 * durations[5]
     hand = ((t >= closes) & (t < opens)).astype(float)

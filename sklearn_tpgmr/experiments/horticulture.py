@@ -13,6 +13,7 @@ from scipy import stats
 from sklearn.base import clone
 from sklearn.utils import Bunch
 
+from .._compat import anderson_normal
 from ..adapters import SawyerTrajectoryAdapter
 from ..datasets import make_horticulture
 from ..regression import TPGMR, AlphaTPGMR
@@ -175,7 +176,7 @@ def run_horticulture(
     a, b = errors[first][..., 1].ravel(), errors[second][..., 1].ravel()
     both = np.isfinite(a) & np.isfinite(b)
     diff = a[both] - b[both]
-    anderson = stats.anderson(diff, dist="norm", method="interpolate")
+    ad_statistic, ad_pvalue = anderson_normal(diff)
     wilcoxon = stats.wilcoxon(a[both], b[both], method="approx")
     return {
         "errors": errors,
@@ -188,8 +189,8 @@ def run_horticulture(
             for m, e in errors.items()
         },
         "anderson": {
-            "statistic": float(anderson.statistic),
-            "pvalue": float(anderson.pvalue),
+            "statistic": ad_statistic,
+            "pvalue": ad_pvalue,
         },
         "wilcoxon": {
             "statistic": float(wilcoxon.statistic),
