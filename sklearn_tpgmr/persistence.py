@@ -177,7 +177,7 @@ def load(file, *, trusted=()):
     Examples
     --------
     >>> import tempfile
-    >>> from fractions import Fraction
+    >>> from argparse import Namespace
     >>> from pathlib import Path
     >>> from skops.io.exceptions import UntrustedTypesFoundException
     >>> from sklearn_tpgmr import TPGMR
@@ -194,15 +194,15 @@ def load(file, *, trusted=()):
     A file holding a type outside the allow-list is refused unless that type is trusted:
 
     >>> with tempfile.TemporaryDirectory() as tmp:
-    ...     dump({"model": model, "gamma": Fraction(1, 3)}, Path(tmp, "bundle.skops"))
+    ...     dump({"model": model, "run": Namespace(gamma=-1.0)}, Path(tmp, "bundle.skops"))
     ...     try:
     ...         load(Path(tmp, "bundle.skops"))
     ...     except UntrustedTypesFoundException:
     ...         print("refused")
-    ...     bundle = load(Path(tmp, "bundle.skops"), trusted=["fractions.Fraction"])
+    ...     bundle = load(Path(tmp, "bundle.skops"), trusted=["argparse.Namespace"])
     refused
-    >>> bundle["gamma"]
-    Fraction(1, 3)
+    >>> bundle["run"]
+    Namespace(gamma=-1.0)
     """
     sio = _skops_io()
     if isinstance(trusted, str):

@@ -127,6 +127,12 @@ def _signature(params):
     }
 
 
+def _fingerprint(obj):
+    """Bytes that change when anything reachable from ``obj`` changes (pickle handles masked
+    arrays, e.g. a search's ``cv_results_``, which ``joblib.hash`` does not)."""
+    return pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+
+
 def _public_fitted(estimator):
     return {k for k in vars(estimator) if k.endswith("_") and not k.startswith("_")}
 
@@ -200,21 +206,21 @@ def check_fit_sets_only_fitted_attributes(case):
 def check_inputs_not_mutated(case):
     """Neither ``fit`` nor any method writes into ``X`` or ``y``."""
     X, y = case.data()
-    before = joblib.hash((X, y))
+    before = _fingerprint((X, y))
     fitted = _fit(clone(case.estimator), X, y)
-    assert joblib.hash((X, y)) == before, "fit changed its input"
+    assert _fingerprint((X, y)) == before, "fit changed its input"
     for name in case.outputs:
         _outputs(case, fitted, X, y, [name])
-        assert joblib.hash((X, y)) == before, f"{name} changed its input"
+        assert _fingerprint((X, y)) == before, f"{name} changed its input"
 
 
 def check_methods_leave_the_model_alone(case):
     """Calling the fitted estimator's methods leaves its ``__dict__`` as it was."""
     X, y = case.data()
     fitted = _fit(clone(case.estimator), X, y)
-    state = joblib.hash(vars(fitted))
+    state = _fingerprint(vars(fitted))
     _outputs(case, fitted, X, y)
-    assert joblib.hash(vars(fitted)) == state
+    assert _fingerprint(vars(fitted)) == state
 
 
 def check_refit_is_idempotent(case):
