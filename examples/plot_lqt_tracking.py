@@ -1,7 +1,7 @@
 """
-=========================================
+===========================================
 Controller-ready trajectories (LQ tracking)
-=========================================
+===========================================
 
 A TP-GMR reproduction is a sequence of Gaussians, not yet something a robot executes: it does not
 start where the robot is, it has no velocities, and it says through its covariances where
