@@ -22,11 +22,25 @@ refused with :class:`skops.io.exceptions.UntrustedTypesFoundException` before an
 runs. skops is an optional dependency (``pip install skops``, or the package's ``test`` extra).
 
 Pickled and skops files are tied to versions: load them with the versions of ``sklearn_tpgmr``,
-scikit-learn and NumPy that wrote them (record them beside the file).
+scikit-learn and NumPy that wrote them. :func:`dump` records them in the file and :func:`load`
+warns when the file comes from another version of ``sklearn_tpgmr``.
+
+:func:`load` also inspects the archive before skops reads any of it (sizes, compression ratios,
+repeated references to one array, the types ``schema.json`` names), so that a small file that
+would expand to gigabytes is refused in milliseconds; see its ``max_bytes`` and ``max_ratio``.
 """
 
+import io
+import json
+import numbers
+import warnings
 import zipfile
+import zlib
 from pathlib import Path
+
+import numpy as np
+
+from . import __version__, _archive
 
 __all__ = ["trusted_types", "dump", "load"]
 
@@ -113,8 +127,43 @@ def _skops_io():
     return skops.io
 
 
+# What the package's objects hold besides its own types: plain containers and values, NumPy
+# arrays and scalars, a RandomState given as random_state. Unlike skops' defaults, no functions
+# (NumPy and SciPy ufuncs) and no other estimators: a file naming one is refused.
+_PLAIN_TYPES = frozenset(
+    [f"builtins.{t}" for t in ("dict", "list", "tuple", "str", "int", "float", "bool")]
+    + ["numpy.ndarray", "numpy.random.mtrand.RandomState"]
+    + sorted(
+        {
+            f"{t.__module__}.{t.__name__}"
+            for t in np.sctypeDict.values()
+            if t.__module__ == "numpy" and np.dtype(t).kind in "biufc"
+        }
+    )
+)
+#: Default of :func:`load`'s ``max_bytes``: 256 MiB, far above any fitted model of the package.
+MAX_BYTES = 2**28
+#: Default of :func:`load`'s ``max_ratio``: skops stores arrays uncompressed (ratio 1).
+MAX_RATIO = 100.0
+# The zip member recording the versions that wrote the file; skops ignores it.
+_VERSIONS_MEMBER = "sklearn_tpgmr.json"
+
+
+def _versions():
+    import sklearn
+
+    return {
+        "sklearn_tpgmr": __version__,
+        "scikit-learn": sklearn.__version__,
+        "numpy": np.__version__,
+    }
+
+
 def dump(model, file):
-    """Write a fitted model to a skops file (:func:`skops.io.dump`).
+    """Write a fitted model to a skops file (:func:`skops.io.dump`), with the versions.
+
+    The archive also holds ``sklearn_tpgmr.json``, the versions of ``sklearn_tpgmr``,
+    scikit-learn and NumPy that wrote it, which :func:`load` compares with the running ones.
 
     Parameters
     ----------
@@ -141,19 +190,111 @@ def dump(model, file):
     >>> bool((load(path).predict(data.frames) == model.predict(data.frames)).all())
     True
     """
-    _skops_io().dump(model, file)
+    buffer = io.BytesIO(_skops_io().dumps(model))
+    with zipfile.ZipFile(buffer, "a") as archive:
+        archive.writestr(_VERSIONS_MEMBER, json.dumps(_versions()))
+    if hasattr(file, "write"):
+        file.write(buffer.getvalue())
+    else:
+        Path(file).write_bytes(buffer.getvalue())
 
 
-def load(file, *, trusted=()):
+def _trusted_names(trusted):
+    if trusted is None:
+        return []
+    if isinstance(trusted, (str, bytes)):
+        raise TypeError(f"trusted must be a sequence of type names; found the string {trusted!r}.")
+    try:
+        items = list(trusted)
+    except TypeError:
+        raise TypeError(
+            f"trusted must be a sequence of type names; found {type(trusted).__name__}."
+        ) from None
+    names = []
+    for item in items:
+        if isinstance(item, type) or callable(item):
+            names.append(f"{item.__module__}.{item.__qualname__}")
+        elif isinstance(item, str):
+            names.append(item)
+        else:
+            raise TypeError(
+                f"trusted must hold type names (str) or types; found {item!r} "
+                f"({type(item).__name__})."
+            )
+    return names
+
+
+def _check_limit(value, name, minimum):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value >= minimum:
+        raise ValueError(f"{name} must be a number >= {minimum}; found {value!r}.")
+
+
+def _open(file):
+    """A binary handle on ``file`` (opened here for a path) and a name for messages."""
+    if hasattr(file, "read") and hasattr(file, "seek"):
+        return file, getattr(file, "name", "the file object"), False
+    if hasattr(file, "read"):
+        raise TypeError(
+            "file must be a path or a seekable binary file object (zip archives are "
+            "read from their end); found an unseekable stream."
+        )
+    path = Path(file)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path} is a directory, not a skops file.")
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file.")
+    return open(path, "rb"), str(path), True
+
+
+def _check_versions(archive, name):
+    try:
+        written = (
+            json.loads(archive.read(_VERSIONS_MEMBER))
+            if _VERSIONS_MEMBER in (archive.namelist())
+            else None
+        )
+    except ValueError:
+        written = {}
+    if written is None:
+        return  # written by skops.io.dump directly: nothing recorded to compare
+    version = written.get("sklearn_tpgmr") if isinstance(written, dict) else None
+    if version != __version__:
+        warnings.warn(
+            f"{name} was written by sklearn_tpgmr {version} (scikit-learn "
+            f"{written.get('scikit-learn') if isinstance(written, dict) else None}) and is "
+            f"loaded by sklearn_tpgmr {__version__} (scikit-learn {_versions()['scikit-learn']}): "
+            "the fitted state may not mean the same; refit, or load it with the version that "
+            "wrote it.",
+            UserWarning,
+            stacklevel=3,
+        )
+
+
+def load(file, *, trusted=(), max_bytes=MAX_BYTES, max_ratio=MAX_RATIO):
     """Read a skops model file, trusting only the package's types (and ``trusted``).
+
+    Before skops reads anything, the archive is inspected: its size, the number of members, each
+    member's compression ratio, the bytes its arrays expand to (each reference to an array
+    counted, since each is read again), every array's header against its size, and the types
+    named in ``schema.json`` against :func:`trusted_types`, the plain types the package's
+    objects hold (containers, numbers, strings, NumPy arrays and scalars) and ``trusted``.
+    Functions skops trusts by default (NumPy and SciPy ufuncs) and other packages' estimators
+    are not trusted unless named in ``trusted``.
 
     Parameters
     ----------
-    file : str or path-like
+    file : str, path-like or seekable binary file object
         A file written by :func:`dump` or :func:`skops.io.dump`.
-    trusted : sequence of str, default=()
-        More type names to trust, e.g. a custom metric of your own used as ``scoring``. Read
-        :func:`skops.io.get_untrusted_types` of the file before adding anything.
+    trusted : sequence of str or type, default=()
+        More types to trust, e.g. a custom metric of your own used as ``scoring``. Read
+        :func:`skops.io.get_untrusted_types` of the file before adding anything. ``None`` is
+        the same as ``()``.
+    max_bytes : int, default=MAX_BYTES
+        Refuse a file larger than this, or whose ``schema.json`` and arrays expand to more
+        (256 MiB by default; a fitted model of the package needs kilobytes to megabytes).
+    max_ratio : float, default=MAX_RATIO
+        Refuse a member over 1 MiB compressed more than this many times (skops stores arrays
+        uncompressed; compressed zeros expand about 1000 times).
 
     Returns
     -------
@@ -162,16 +303,24 @@ def load(file, *, trusted=()):
     Raises
     ------
     skops.io.exceptions.UntrustedTypesFoundException
-        The file needs a type outside :func:`trusted_types` and ``trusted``: nothing from it
-        was run. The message lists those types.
-    FileNotFoundError
-        No such file.
+        The file needs a type outside the allow-list and ``trusted``: nothing from it was read
+        or run. The message lists those types.
+    FileNotFoundError, IsADirectoryError
+        No such file; a directory.
     ValueError
-        The file is not a skops file (skops files are zip archives).
+        The file breaks one of the limits, is not a skops file (skops files are zip archives),
+        is truncated or damaged, or its ``schema.json`` is missing or not valid JSON. The
+        message names the file and the problem.
+
+    Warns
+    -----
+    UserWarning
+        The file was written by another version of ``sklearn_tpgmr`` (:func:`dump` records it);
+        the message names both versions. Files written by :func:`skops.io.dump` record none.
 
     See Also
     --------
-    trusted_types : the list trusted.
+    trusted_types : the package's types trusted.
     dump : write a model.
 
     Examples
@@ -205,15 +354,23 @@ def load(file, *, trusted=()):
     Namespace(gamma=-1.0)
     """
     sio = _skops_io()
-    if isinstance(trusted, str):
-        raise TypeError(f"trusted must be a sequence of type names; found the string {trusted!r}.")
-    path = Path(file)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file.")
+    names = _trusted_names(trusted)
+    _check_limit(max_bytes, "max_bytes", 1)
+    _check_limit(max_ratio, "max_ratio", 1)
+    handle, name, owned = _open(file)
     try:
-        return sio.load(path, trusted=trusted_types() + list(trusted))
-    except zipfile.BadZipFile:
-        raise ValueError(
-            f"{path} is not a skops file (not a zip archive); a pickle or joblib file must not be "
-            "loaded unless you wrote it yourself."
-        ) from None
+        _archive.check_directory(handle, name, max_bytes)
+        allowed = set(trusted_types()) | _PLAIN_TYPES | set(names)
+        with _archive.open_archive(handle, name) as archive:
+            _archive.inspect(
+                archive, name, allowed=allowed, max_bytes=max_bytes, max_ratio=max_ratio
+            )
+            _check_versions(archive, name)
+        handle.seek(0)  # skops reads the handle inspected: the file cannot be swapped in between
+        return sio.load(handle, trusted=sorted(allowed))
+    except (zipfile.BadZipFile, zlib.error, EOFError, KeyError) as exc:
+        # e.g. a CRC mismatch: the directory is intact but a member's bytes are not
+        raise ValueError(f"{name} is a damaged skops file ({exc!r}).") from None
+    finally:
+        if owned:
+            handle.close()
