@@ -8,6 +8,7 @@ import numbers
 
 import numpy as np
 from scipy.sparse import issparse
+from sklearn.utils._param_validation import Interval
 
 # Above this condition number an orientation block cannot be inverted reliably in float64.
 MAX_FRAME_CONDITION = 1e12
@@ -39,8 +40,20 @@ def _as_float_array(value, name):
                 f"{name} is ragged: its items have shapes {sorted(shapes)[:4]} "
                 f"(lengths {lengths[:6]}).{_RAGGED_HINT if name == 'X' else ''}"
             )
+    if np.ma.isMaskedArray(value) and np.ma.getmaskarray(value).any():
+        raise TypeError(
+            f"{name} is a masked array with {int(np.ma.getmaskarray(value).sum())} masked values; "
+            "the mask would be dropped. Remove or fill the masked values first (e.g. "
+            f"{name}.filled(...)), or resample the demonstrations without them."
+        )
     try:
         array = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(
+            f"{name} must be an array of numbers; found {type(value).__name__} ({exc})."
+        ) from None
+    _refuse_text(array, name)
+    try:
         is_complex = np.iscomplexobj(array)
         if not is_complex:
             array = array.astype(float, copy=False)
@@ -54,6 +67,22 @@ def _as_float_array(value, name):
             f"Complex data not supported: {name} must hold real numbers; found dtype {array.dtype}."
         )
     return array
+
+
+def _refuse_text(array, name):
+    """Refuse strings posing as numbers, as scikit-learn does: "1_0" would become 10.0."""
+    if array.dtype.kind not in "USO":
+        return
+    if array.dtype.kind == "O":
+        text = next((v for v in array.flat if isinstance(v, (str, bytes))), None)
+        if text is None:
+            return
+    else:
+        text = str(array.flat[0]) if array.size else ""
+    raise TypeError(
+        f"{name} must be an array of numbers; found strings (dtype {array.dtype}, e.g. "
+        f"{text!r}). Convert them to numbers explicitly first."
+    )
 
 
 def _check_finite(array, name):
@@ -183,6 +212,8 @@ def check_times(times, n_steps, *, name="times", steps_of="X"):
     t = _as_float_array(times, name)
     if t.ndim != 1:
         raise ValueError(f"{name} must be 1-D; found shape {t.shape}.")
+    if t.shape[0] == 0:
+        raise ValueError(f"{name} must hold at least one time stamp; found an empty array.")
     if t.shape[0] != n_steps:
         raise ValueError(f"{name} has {t.shape[0]} stamps, but {steps_of} has {n_steps} steps.")
     _check_finite(t, name)
@@ -196,7 +227,14 @@ def check_times(times, n_steps, *, name="times", steps_of="X"):
 
 
 def check_frame_weights(weights, n_frames, n_steps, *, name="frame_weights"):
-    """Validate user frame weights; return them as ``(n_steps or 1, n_frames)``."""
+    """Validate user frame weights; return them as ``(n_steps or 1, n_frames)``, summing to P.
+
+    Only the ratios between frames count: each step's weights are scaled to sum to the number of
+    frames P (as αTP-GMR's ``P · α``), so that ``[0.5, 0.5]`` and ``[1, 1]`` are the same plain
+    product in both fusion orders. A weight below float64's smallest normal number after the
+    scaling (a relative weight under 1e-308) is set to zero: it could not change the product,
+    but its subnormal precision would.
+    """
     w = _as_float_array(weights, name)
     if w.ndim == 1:
         if w.shape[0] != n_frames:
@@ -218,7 +256,9 @@ def check_frame_weights(weights, n_frames, n_steps, *, name="frame_weights"):
     if np.any(w.sum(axis=1) == 0):
         step = int(np.argmax(w.sum(axis=1) == 0))
         raise ValueError(f"{name} are all zero at step {step}; at least one frame must count.")
-    return w
+    w = w / w.max(axis=1, keepdims=True)  # in [0, 1] first: the sum cannot overflow
+    w = w * (n_frames / w.sum(axis=1, keepdims=True))
+    return np.where(w < np.finfo(float).tiny, 0.0, w)
 
 
 def check_n_components(n_components, n_points):
@@ -229,6 +269,42 @@ def check_n_components(n_components, n_points):
             "fewer components or more demonstrations."
         )
     return n_components
+
+
+class Integers(Interval):
+    """``Interval(numbers.Integral, ...)`` without ``bool``: ``n_components=True`` is no int."""
+
+    def __init__(self, left, right=None, *, closed="left"):
+        super().__init__(numbers.Integral, left, right, closed=closed)
+
+    def is_satisfied_by(self, val):
+        return not isinstance(val, (bool, np.bool_)) and super().is_satisfied_by(val)
+
+
+# joblib's n_jobs: None, a positive count, or -1, -2, ... (all cores, all but one, ...); 0 is
+# meaningless and joblib itself refuses it only once a parallel call is made.
+N_JOBS = [Integers(1, None), Integers(None, -1, closed="right"), None]
+
+
+def check_gamma_range(gamma, log_relevance, name="gamma"):
+    """γ times the log relevance must stay finite, or the frame weights α become NaN."""
+    log_m = np.asarray(log_relevance)
+    if not np.all(np.isfinite(log_m)):
+        raise ValueError(
+            "the frame relevance is not finite: a frame's local data have zero variance across "
+            "the demonstrations at some step (a singular relevance covariance); set "
+            "relevance_reg > 0."
+        )
+    top = float(np.max(np.abs(log_m))) if log_m.size else 0.0
+    values = np.atleast_1d(np.asarray(gamma, dtype=float))
+    with np.errstate(over="ignore"):
+        products = values[:, None] * top
+    if not np.all(np.isfinite(products)):
+        limit = np.finfo(float).max / top
+        raise ValueError(
+            f"{name}={gamma!r} overflows float64: γ multiplies log relevances of magnitude up "
+            f"to {top:.3g}, so |γ| must be below {limit:.3g}."
+        )
 
 
 def check_positive_int(value, name, *, minimum=1):

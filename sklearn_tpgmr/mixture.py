@@ -24,7 +24,14 @@ from threadpoolctl import ThreadpoolController
 from . import _gaussian as G
 from ._base import DemonstrationTagsMixin
 from ._em import MIN_ITER, normalize_log_prob, run_em
-from ._validation import check_demos, check_frames, check_n_components, check_times
+from ._validation import (
+    MAX_ABS_VALUE,
+    Integers,
+    check_demos,
+    check_frames,
+    check_n_components,
+    check_times,
+)
 from .frames import to_local
 
 __all__ = ["TPGMM", "local_data"]
@@ -568,13 +575,13 @@ class TPGMM(TPGMMFitMixin, DemonstrationTagsMixin, DensityMixin, BaseEstimator):
     """
 
     _parameter_constraints: dict = {
-        "n_components": [Interval(numbers.Integral, 1, None, closed="left")],
+        "n_components": [Integers(1)],
         "times": ["array-like", None],
         "init_params": [StrOptions({"time", "kmeans", "random"})],
-        "reg_covar": [Interval(numbers.Real, 0.0, None, closed="left")],
+        "reg_covar": [Interval(numbers.Real, 0.0, MAX_ABS_VALUE, closed="both")],
         "reg_covar_scale": [StrOptions({"absolute", "relative"})],
         "tol": [Interval(numbers.Real, None, None, closed="neither")],
-        "max_iter": [Interval(numbers.Integral, MIN_ITER + 1, None, closed="left")],
+        "max_iter": [Integers(MIN_ITER + 1)],
         "random_state": ["random_state"],
         "verbose": ["verbose"],
     }

@@ -22,6 +22,7 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from . import metrics
+from ._validation import N_JOBS
 
 __all__ = [
     "GoldenSectionSearchCV",
@@ -347,6 +348,7 @@ class GoldenSectionSearchCV(BaseSearchCV):
         "xatol": [Interval(numbers.Real, 0.0, None, closed="neither")],
         "max_iter": [Interval(numbers.Integral, 1, None, closed="left")],
         "grid": [Interval(numbers.Integral, 0, None, closed="left")],
+        "n_jobs": N_JOBS,  # BaseSearchCV accepts 0, which joblib refuses only later
     }
 
     def __init__(

@@ -6,20 +6,26 @@ covariances being shared across situations (PbDlib ``EM_stdPGMM.m``, after Wilso
 1999). A trajectory for new frames is obtained by GMR on time with the centres ``Z_i Ω*``.
 """
 
-import numbers
 import warnings
 
 import numpy as np
 from scipy.special import logsumexp
 from sklearn.base import BaseEstimator, _fit_context
 from sklearn.exceptions import ConvergenceWarning
-from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils._param_validation import StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
 from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
 from ._em import run_em
-from ._validation import check_demos, check_frames, check_n_components, check_times
+from ._validation import (
+    N_JOBS,
+    Integers,
+    check_demos,
+    check_frames,
+    check_n_components,
+    check_times,
+)
 from .frames import split
 from .mixture import TPGMM, fit_tpgmm, resolve_times
 
@@ -277,8 +283,8 @@ class MPGMM(TrajectoryRegressorMixin, BaseEstimator):
         # TPGMM's, but reg_covar is absolute here (no reg_covar_scale): see the Notes.
         **{k: v for k, v in TPGMM._parameter_constraints.items() if k != "reg_covar_scale"},
         "task_parameters": [StrOptions({"position_orientation", "position"})],
-        "batch_size": [Interval(numbers.Integral, 1, None, closed="left"), StrOptions({"auto"})],
-        "n_jobs": [numbers.Integral, None],
+        "batch_size": [Integers(1), StrOptions({"auto"})],
+        "n_jobs": N_JOBS,
     }
 
     def __init__(

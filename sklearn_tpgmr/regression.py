@@ -22,6 +22,8 @@ from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
 from ._fusion import FUSIONS, checked_inverse, frame_maps
 from ._validation import (
     MAX_FRAME_CONDITION,
+    N_JOBS,
+    Integers,
     check_demos,
     check_frame_weights,
     check_frames,
@@ -141,8 +143,8 @@ class TPGMR(TPGMMFitMixin, TrajectoryRegressorMixin, BaseEstimator):
     _parameter_constraints: dict = {
         **TPGMM._parameter_constraints,
         "fusion": [StrOptions({"product", "gmr"})],
-        "batch_size": [Interval(numbers.Integral, 1, None, closed="left"), StrOptions({"auto"})],
-        "n_jobs": [numbers.Integral, None],
+        "batch_size": [Integers(1), StrOptions({"auto"})],
+        "n_jobs": N_JOBS,
     }
 
     def __init__(
@@ -296,8 +298,11 @@ class TPGMR(TPGMMFitMixin, TrajectoryRegressorMixin, BaseEstimator):
             Also return the covariance of every generated point.
         frame_weights : array-like of shape (n_frames,) or (n_frames, n_steps), default=None
             Non-negative confidence weights scaling each frame's precisions (paper eq. 5, Huang et
-            al. 2018); ones give the plain product, ``(1, 0)`` the first frame alone. ``None``
-            uses the estimator's own weights (uniform for TPGMR).
+            al. 2018). Only their ratios count: each step's weights are scaled to sum to the
+            number of frames P, as αTP-GMR's ``P · α``, in both fusion orders; so ones (or any
+            constant) give the plain product, ``(1, 0)`` the first frame alone (at P times its
+            precision), and an AlphaTPGMR's ``frame_weights_`` its own output. ``None`` uses the
+            estimator's own weights (uniform for TPGMR).
 
         Returns
         -------
@@ -452,7 +457,7 @@ class AlphaTPGMR(TPGMR):
         "gamma_bounds": [tuple, list],
         "relevance": [StrOptions({"det", "norm"})],
         "relevance_reg": [Interval(numbers.Real, 0.0, None, closed="left")],
-        "smoothing_window": [Interval(numbers.Integral, 1, None, closed="left")],
+        "smoothing_window": [Integers(1)],
         "cost_weighting": [StrOptions({"covariance", "precision", "none"})],
         "normalize_cost": ["boolean"],
         "xatol": [Interval(numbers.Real, 0.0, None, closed="neither")],

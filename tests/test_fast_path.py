@@ -65,18 +65,24 @@ def test_tpgmr_predict_matches_the_reference(reaching, queries, fusion):
     assert_allclose(model.predict(queries), ref_mean, rtol=0, atol=ATOL)
 
 
+def _summing_to_p(weights):
+    """User frame weights ``(n_steps, P)`` as predict fuses them: scaled per step to sum to P."""
+    return weights * (weights.shape[1] / weights.sum(axis=1, keepdims=True))
+
+
 @pytest.mark.parametrize("fusion", FUSIONS)
 def test_frame_weights_and_other_times_match_the_reference(reaching, queries, fusion):
     model, ref = _pair(reaching, fusion)
     times = np.linspace(-0.1, 1.2, 23)
     w = np.linspace(0.1, 2.0, 2 * 23).reshape(2, 23)
     mean, cov = model.predict(queries, times=times, frame_weights=w, return_cov=True)
-    ref_mean, ref_cov = R.predict(ref, queries, times, w.T)
+    ref_mean, ref_cov = R.predict(ref, queries, times, _summing_to_p(w.T))
     assert_allclose(mean, ref_mean, rtol=0, atol=ATOL)
     assert_allclose(cov, ref_cov, rtol=0, atol=ATOL)
     # One weight per frame, the same at every step.
     mean = model.predict(queries, frame_weights=[0.3, 1.7])
-    assert_allclose(mean, R.predict(ref, queries, None, np.array([0.3, 1.7]))[0], atol=ATOL)
+    expected = R.predict(ref, queries, None, _summing_to_p(np.array([[0.3, 1.7]]))[0])[0]
+    assert_allclose(mean, expected, atol=ATOL)
 
 
 @pytest.mark.parametrize("fusion", FUSIONS)
@@ -103,7 +109,9 @@ def test_three_frames_in_more_dimensions(fusion, d):
     w = np.linspace(0.5, 1.5, 3 * 30).reshape(3, 30)
     for weights in (None, w):
         mean, cov = model.predict(Fq, return_cov=True, frame_weights=weights)
-        ref_mean, ref_cov = R.predict(ref, Fq, None, None if weights is None else weights.T)
+        ref_mean, ref_cov = R.predict(
+            ref, Fq, None, None if weights is None else _summing_to_p(weights.T)
+        )
         assert_allclose(mean, ref_mean, rtol=0, atol=ATOL)
         assert_allclose(cov, ref_cov, rtol=0, atol=ATOL)
 

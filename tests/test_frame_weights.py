@@ -29,10 +29,13 @@ def _affine(mean, cov, A, b):
 def _frame_alone(model, frames, j):
     """Reproduction from frame ``j`` only, computed directly from the fitted local models.
 
-    ``"product"``: move frame j's components to global coordinates, then GMR on time.
-    ``"gmr"``: GMR on time in frame j, then move every step's Gaussian (covariance plus
-    reg_covar, as the fusion does).
+    Weights are scaled per step to sum to P (as αTP-GMR's ``P · α``), so frame j alone counts
+    with P times its precision. ``"product"``: move frame j's components to global
+    coordinates, divide their covariances by P, then GMR on time. ``"gmr"``: GMR on time in
+    frame j, then move every step's Gaussian (covariance plus reg_covar, as the fusion does,
+    divided by P).
     """
+    P = frames.shape[1]
     A, b = split(frames[:, j])  # (Q, d, d), (Q, d)
     Q, d = b.shape
     times = model.times_
@@ -44,9 +47,9 @@ def _frame_alone(model, frames, j):
         A_t[:, 0, 1:, 1:] = A
         b_t = np.concatenate([np.zeros((Q, 1)), b], axis=1)[:, None]
         g_means, g_covs = _affine(means, covs, A_t, b_t)  # (Q, K, D)
-        return G.gmr(log_w, g_means[:, None], g_covs[:, None], times[None, :, None])
+        return G.gmr(log_w, g_means[:, None], g_covs[:, None] / P, times[None, :, None])
     mean, cov = G.gmr(log_w, means, covs, times[:, None])  # (T, d)
-    cov = cov + model.reg_covar * np.eye(d)
+    cov = (cov + model.reg_covar * np.eye(d)) / P
     return _affine(mean[None], cov[None], A[:, None], b[:, None])
 
 
@@ -81,14 +84,38 @@ def test_per_step_weights_switch_frames_step_by_step(fitted, reaching):
     np.testing.assert_allclose(y, expected, rtol=0, atol=1e-10)
 
 
-def test_common_scale_moves_gmr_fusion_only_through_the_covariance(reaching):
-    # With fusion="gmr" the product runs per step: scaling every precision by c keeps the
-    # mean and divides the covariance by c.
-    model = TPGMR(fusion="gmr").fit(reaching.X, reaching.frames)
-    y, cov = model.predict(reaching.frames, return_cov=True)
-    y2, cov2 = model.predict(reaching.frames, frame_weights=[2.0, 2.0], return_cov=True)
-    np.testing.assert_allclose(y2, y, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(cov2, cov / 2, rtol=1e-10)
+@pytest.mark.parametrize("scale", [0.5, 2.0, 1e-300, 1e100])
+def test_only_the_ratios_of_the_weights_count_in_both_fusion_orders(fitted, reaching, scale):
+    # One meaning in both orders: each step's weights are scaled to sum to P. Before, with
+    # fusion="product", [0.5, 0.5] and [1, 1] gave trajectories 0.05 apart on these data, since
+    # the scaled precisions include time and so change the GMR's responsibilities.
+    T = len(reaching.times)
+    weights = np.stack([np.linspace(0.2, 1.0, T), np.linspace(1.0, 0.1, T)])
+    y, cov = fitted.predict(reaching.frames, frame_weights=weights, return_cov=True)
+    y2, cov2 = fitted.predict(reaching.frames, frame_weights=scale * weights, return_cov=True)
+    np.testing.assert_allclose(y2, y, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(cov2, cov, rtol=1e-9, atol=1e-14)
+    plain, plain_cov = fitted.predict(reaching.frames, return_cov=True)
+    y3, cov3 = fitted.predict(reaching.frames, frame_weights=[scale, scale], return_cov=True)
+    np.testing.assert_allclose(y3, plain, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(cov3, plain_cov, rtol=1e-9, atol=1e-14)
+
+
+def test_alpha_tpgmr_weights_given_back_reproduce_its_own_output(reaching):
+    # AlphaTPGMR fuses with P · α; passing α (which sums to 1) as user weights is the same.
+    for fusion in FUSIONS:
+        model = AlphaTPGMR(3, gamma=-2.0, fusion=fusion).fit(reaching.X, reaching.frames)
+        y = model.predict(reaching.frames, frame_weights=model.frame_weights_)
+        np.testing.assert_allclose(y, model.predict(reaching.frames), rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("weights", [[5e-324, 5e-324], [1.0, 5e-324], [1e-310, 3e-310]])
+def test_subnormal_weights_give_finite_trajectories(fitted, reaching, weights):
+    y, cov = fitted.predict(reaching.frames, frame_weights=weights, return_cov=True)
+    assert np.all(np.isfinite(y)) and np.all(np.isfinite(cov))
+    w = np.asarray(weights) / max(weights)  # computed without the subnormal sum
+    expected = fitted.predict(reaching.frames, frame_weights=np.where(w < 1e-300, 0.0, w))
+    np.testing.assert_allclose(y, expected, rtol=0, atol=1e-10)
 
 
 def test_weights_follow_new_times(fitted, reaching):

@@ -167,12 +167,13 @@ def test_gmr_fusion_with_one_frame_weighted_out_is_that_frame_alone():
     A, b = split(frames[0, 0])
     C = C + model.reg_covar * np.eye(2)
     assert_allclose(mean[0], m @ A.T + b, rtol=1e-9, atol=1e-12)
-    assert_allclose(cov[0], A @ C @ A.T, rtol=1e-8, atol=1e-14)
-    # Scaling every precision by c leaves the fused mean and divides the covariance by c.
+    # The weights are scaled to sum to P = 2: the frame alone counts with twice its precision.
+    assert_allclose(cov[0], A @ C @ A.T / 2, rtol=1e-8, atol=1e-14)
+    # Only the ratios count: a common scale changes nothing.
     m2, c2 = model.predict(frames[:1], frame_weights=[0.5, 0.5], return_cov=True)
     m1, c1 = model.predict(frames[:1], return_cov=True)
     assert_allclose(m2, m1, rtol=1e-10, atol=1e-12)
-    assert_allclose(c2, 2 * c1, rtol=1e-10)
+    assert_allclose(c2, c1, rtol=1e-10)
 
 
 @pytest.mark.parametrize("fusion", FUSIONS)

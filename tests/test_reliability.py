@@ -1,0 +1,115 @@
+"""Reliability, second pass (issue 20): nonsense refused before any work with a message naming the
+argument, computable ranges checked instead of "not SPD", and no process-wide side effects."""
+
+import warnings
+
+import numpy as np
+import pytest
+from conftest import make_demos
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.utils._param_validation import InvalidParameterError
+
+from sklearn_tpgmr import MPGMM, TPGMM, TPGMR, AlphaTPGMR
+from sklearn_tpgmr.model_selection import GoldenSectionSearchCV
+
+
+@pytest.fixture(scope="module")
+def demos():
+    return make_demos(4, 30)
+
+
+@pytest.fixture(scope="module")
+def fitted(demos):
+    X, F = demos
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return {
+            "TPGMR": TPGMR(3).fit(X, F),
+            "TPGMR-gmr": TPGMR(3, fusion="gmr").fit(X, F),
+            "AlphaTPGMR": AlphaTPGMR(3, gamma=-1.0).fit(X, F),
+            "MPGMM": MPGMM(3).fit(X, F),
+            "GoldenSectionSearchCV": GoldenSectionSearchCV(
+                AlphaTPGMR(3), "gamma", (-2.0, 0.0), cv=2, max_iter=2
+            ).fit(X, F),
+        }
+
+
+@pytest.mark.parametrize(
+    "name", ["TPGMR", "TPGMR-gmr", "AlphaTPGMR", "MPGMM", "GoldenSectionSearchCV"]
+)
+def test_predict_at_no_time_stamps_is_refused(fitted, demos, name):
+    with pytest.raises(ValueError, match="times must hold at least one time stamp; found an empty"):
+        fitted[name].predict(demos[1], times=[])
+
+
+@pytest.mark.parametrize(
+    "make, param, value",
+    [
+        (TPGMM, "n_components", True),
+        (TPGMR, "n_components", np.True_),
+        (TPGMR, "max_iter", True),
+        (TPGMM, "tol", -1e-3),
+        (TPGMR, "reg_covar", 1e308),
+        (TPGMR, "batch_size", True),
+        (MPGMM, "batch_size", True),
+        (TPGMR, "n_jobs", 0),
+        (MPGMM, "n_jobs", 0),
+        (AlphaTPGMR, "smoothing_window", True),
+    ],
+)
+def test_nonsense_parameters_are_refused(demos, make, param, value):
+    X, F = demos
+    with pytest.raises(InvalidParameterError, match=f"'{param}' parameter of {make.__name__}"):
+        make(**{param: value}).fit(X, F)
+
+
+def test_n_jobs_zero_is_refused_by_the_search(demos):
+    X, F = demos
+    search = GoldenSectionSearchCV(AlphaTPGMR(3), "gamma", (-2.0, 0.0), cv=2, n_jobs=0)
+    with pytest.raises(InvalidParameterError, match="'n_jobs' parameter of GoldenSectionSearchCV"):
+        search.fit(X, F)
+
+
+def test_tol_zero_and_negative_n_jobs_stay_valid(demos):
+    X, F = demos
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        model = TPGMR(3, tol=0.0, max_iter=8, n_jobs=-1).fit(X, F)
+    assert model.predict(F).shape == X.shape
+
+
+@pytest.mark.parametrize("what", ["X", "frames"])
+def test_numeric_strings_are_refused(demos, what):
+    X, F = demos
+    args = {"X": X, "frames": F}
+    args[what] = args[what].astype(str)
+    with pytest.raises(TypeError, match=f"{what} must be an array of numbers; found strings"):
+        TPGMR(3).fit(args["X"], args["frames"])
+    objects = args[what].astype(object)  # strings inside an object array, as from pandas
+    with pytest.raises(TypeError, match=f"{what} must be an array of numbers; found strings"):
+        TPGMR(3).fit(**{**args, what: objects})
+
+
+def test_numeric_strings_are_refused_as_times_and_weights(fitted, demos):
+    model = fitted["TPGMR"]
+    with pytest.raises(
+        TypeError, match=r"times must be an array of numbers; found strings \(dtype <U3, e.g. '0'\)"
+    ):
+        model.predict(demos[1], times=["0", "1_0"])
+    with pytest.raises(TypeError, match="frame_weights must be an array of numbers; found str"):
+        model.predict(demos[1], frame_weights=["1", "2"])
+
+
+def test_masked_arrays_are_refused_unless_nothing_is_masked(demos, fitted):
+    X, F = demos
+    masked = np.ma.masked_greater(X, 0.5)
+    assert masked.mask.any()
+    with pytest.raises(TypeError, match=r"X is a masked array with \d+ masked values"):
+        TPGMR(3).fit(masked, F)
+    frames = np.ma.masked_array(F, mask=np.zeros(F.shape, bool))
+    frames.mask[0, 0, 0, 0] = True
+    with pytest.raises(TypeError, match=r"frames is a masked array with 1 masked values"):
+        fitted["TPGMR"].predict(frames)
+    # Nothing masked: the data are the array's, nothing dropped.
+    unmasked = np.ma.masked_array(X, mask=False)
+    np.testing.assert_array_equal(TPGMR(3).fit(unmasked, F).predict(F), fitted["TPGMR"].predict(F))
