@@ -18,7 +18,7 @@ def test_lower_bound_never_decreases_without_regularisation(init_params):
     X, frames = make_demos(8, 60, noise=0.05)
     # A negative tol never stops early: EM runs on well past convergence, where only round-off is
     # left to move the likelihood.
-    gmm = TPGMM(4, init_params=init_params, reg_covar=0.0, tol=0.0, max_iter=150, random_state=0)
+    gmm = TPGMM(4, init_params=init_params, reg_covar=0.0, tol=-1.0, max_iter=150, random_state=0)
     with pytest.warns(ConvergenceWarning):
         gmm.fit(X, frames)
     assert gmm.lower_bounds_.shape == (150,)

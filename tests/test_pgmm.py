@@ -100,7 +100,7 @@ def test_fitted_attributes_and_shapes(linear):
 def test_em_never_decreases_the_likelihood_without_regularisation():
     # With reg_covar = 0 the M-step is the exact maximiser, so EM is monotone.
     data = _data02()
-    model = MPGMM(times=data.times, reg_covar=0.0, tol=0.0, max_iter=40)
+    model = MPGMM(times=data.times, reg_covar=0.0, tol=-1e6, max_iter=40)
     with pytest.warns(ConvergenceWarning, match="did not converge in max_iter=40"):
         model.fit(data.X, data.frames)
     assert model.n_iter_ == 40 and not model.converged_

@@ -48,7 +48,6 @@ def test_predict_at_no_time_stamps_is_refused(fitted, demos, name):
         (TPGMM, "n_components", True),
         (TPGMR, "n_components", np.True_),
         (TPGMR, "max_iter", True),
-        (TPGMM, "tol", -1e-3),
         (TPGMR, "reg_covar", 1e308),
         (TPGMR, "batch_size", True),
         (MPGMM, "batch_size", True),
