@@ -2,10 +2,18 @@
 
 ``reproduce`` runs one of the paper's experiments (registered in :data:`TASKS`), prints its
 tables beside the paper's figures, and writes ``results.json`` and PNG figures to ``--out``.
+Inputs and the output folder are checked before any work (one ``error:`` line, exit status 2);
+an earlier run's outputs are replaced only with ``--force``, and a run's outputs are written to a
+folder of their own and moved into ``--out`` once complete, so an interrupted run leaves the
+earlier ones whole.
 """
 
 import argparse
+import contextlib
+import os
+import shutil
 import sys
+import tempfile
 import textwrap
 import time
 import warnings
@@ -38,15 +46,27 @@ def _reproduce_reaching(args):
         table_i_text,
         table_ii_text,
     )
+    from .experiments._run import check_reaching_data
 
     start = time.perf_counter()
     if args.data is None:
         data, source = None, "make_reaching(random_state=0), the package's generated reaching task"
     else:
+        if Path(args.data).is_dir():
+            _say(
+                f"error: --data: {args.data} is a directory; the reaching task reads a PbDlib .mat "
+                "file (a study directory goes to: reproduce horticulture --data DIR)."
+            )
+            return 2
         try:
             data = load_pbdlib(args.data)
-        except (OSError, ValueError) as exc:  # the loaders name the file and the problem
+        except (OSError, ValueError) as exc:  # the loader names the file and the problem
             _say(f"error: --data: {exc}")
+            return 2
+        try:
+            check_reaching_data(data)
+        except ValueError as exc:
+            _say(f"error: --data: {args.data}: {exc}")
             return 2
         source = str(args.data)
     print(f"Reaching task (Sena, Michael and Howard, IROS 2019, section V) on {source}.")
@@ -82,26 +102,28 @@ def _reproduce_reaching(args):
     print()
 
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    json_path = results_to_json(results, out / "results.json")
-    print(f"Results: {json_path}")
-    if args.no_figures:
-        pass
-    elif not _figures_available():
-        print(
-            'Figures skipped: matplotlib is not installed; pip install "sklearn-tpgmr[plot]" '
-            '(or pip install ".[plot]" in a checkout) to get them.'
-        )
-    else:
-        from .plotting import save_reaching_figures
+    lines = []
+    with _staged(out) as stage:
+        results_to_json(results, stage / "results.json")
+        lines.append(f"Results: {out / 'results.json'}")
+        if args.no_figures:
+            pass
+        elif not _figures_available():
+            lines.append(
+                'Figures skipped: matplotlib is not installed; pip install "sklearn-tpgmr[plot]" '
+                '(or pip install ".[plot]" in a checkout) to get them.'
+            )
+        else:
+            from .plotting import save_reaching_figures
 
-        t0 = time.perf_counter()
-        _say("[figures] drawing ...")
-        paths = save_reaching_figures(results, out)
-        _say(f"[figures] done in {time.perf_counter() - t0:.1f} s")
-        for name, caption in _CAPTIONS.items():
-            if name in paths:
-                print(f"Figure: {paths[name]}  {caption}")
+            t0 = time.perf_counter()
+            _say("[figures] drawing ...")
+            paths = save_reaching_figures(results, stage)
+            _say(f"[figures] done in {time.perf_counter() - t0:.1f} s")
+            for name, caption in _CAPTIONS.items():
+                if name in paths:
+                    lines.append(f"Figure: {out / paths[name].name}  {caption}")
+    print("\n".join(lines))
     _say(f"total {time.perf_counter() - start:.1f} s")
     return 0
 
@@ -153,22 +175,24 @@ def _reproduce_horticulture(args):
         _say(f"note: {n} × {message}")
     print(horticulture_text(results), end="\n\n")
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     summary = {k: v for k, v in results.items() if k != "errors"}
     summary["errors"] = {m: e.tolist() for m, e in results["errors"].items()}
     summary["source"] = source
-    (out / "horticulture.json").write_text(json.dumps(summary, indent=1))
-    print(f"Results: {out / 'horticulture.json'}")
-    if not args.no_figures and _figures_available():
-        from .plotting import save_horticulture_figures
+    lines = []
+    with _staged(out) as stage:
+        (stage / "horticulture.json").write_text(json.dumps(summary, indent=1))
+        lines.append(f"Results: {out / 'horticulture.json'}")
+        if not args.no_figures and _figures_available():
+            from .plotting import save_horticulture_figures
 
-        for name, path in save_horticulture_figures(study, results, out).items():
-            print(
-                f"Figure: {path}  grab error per plant, best / median / worst participant "
-                f"for TP-GMR (Fig. 6) [{name}]"
-            )
-    elif not args.no_figures:
-        print('Figures skipped: pip install "sklearn-tpgmr[plot]" to get them.')
+            for name, path in save_horticulture_figures(study, results, stage).items():
+                lines.append(
+                    f"Figure: {out / path.name}  grab error per plant, best / median / worst "
+                    f"participant for TP-GMR (Fig. 6) [{name}]"
+                )
+        elif not args.no_figures:
+            lines.append('Figures skipped: pip install "sklearn-tpgmr[plot]" to get them.')
+    print("\n".join(lines))
     _say(f"total {time.perf_counter() - start:.1f} s")
     return 0
 
@@ -189,6 +213,61 @@ def _unreadable_recording(recordings):
             except (OSError, ValueError, ImportError) as exc:
                 return str(exc)
     return None
+
+
+@contextlib.contextmanager
+def _staged(out):
+    """A fresh folder inside ``out`` for one run's outputs, moved into ``out`` once all are written.
+
+    An interrupted or failed run (Ctrl-C while drawing the figures, a full disk) removes the
+    folder and leaves the previous outputs as they were, never a mix of old and new.
+    """
+    stage = Path(tempfile.mkdtemp(prefix=".incomplete-", dir=out))
+    try:
+        yield stage
+        for path in sorted(stage.iterdir()):  # everything is written: each rename is atomic
+            os.replace(path, out / path.name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+# What each task writes into --out: checked before the run, so nothing is overwritten silently.
+_OUTPUTS = {
+    "reaching": ["results.json"] + [f"{name}.png" for name in _CAPTIONS],
+    "horticulture": ["horticulture.json", "grasp_errors.png"],
+}
+
+
+def _check_out(out, outputs, force):
+    """The problem with ``--out`` as one line, or None: checked before any work."""
+    if not str(out).strip():
+        return "an empty path would write into the current folder; name a folder (or '.')."
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryDirectory(dir=out).cleanup()  # can we write there?
+    except OSError as exc:
+        return f"{out} cannot be used as the output folder ({exc})."
+    existing = [name for name in outputs if (out / name).exists()]
+    if existing and not force:
+        return (
+            f"{out} already holds {', '.join(existing[:3])}{' ...' if len(existing) > 3 else ''} "
+            "from an earlier run; pass --force to replace them, or choose another --out."
+        )
+    return None
+
+
+def _n_jobs(text):
+    """``--n-jobs``: joblib's worker counts (1 serial, N, -1 all cores, -2 all but one); not 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an int, found {text!r}") from None
+    if value == 0:
+        raise argparse.ArgumentTypeError(
+            "0 workers cannot run anything; use 1 (serial), N, or -1 (all cores)"
+        )
+    return value
 
 
 # Experiments ``reproduce`` can run: name -> (function of the parsed arguments, help text).
@@ -235,9 +314,16 @@ def build_parser():
         help="coarser grid (21 × 21 instead of 41 × 41) and fewer γ values",
     )
     reproduce.add_argument(
-        "--n-jobs", type=int, default=None, metavar="N", help="parallel fits through joblib"
+        "--n-jobs",
+        type=_n_jobs,
+        default=None,
+        metavar="N",
+        help="parallel fits through joblib (-1: all cores)",
     )
     reproduce.add_argument("--no-figures", action="store_true", help="tables and JSON only")
+    reproduce.add_argument(
+        "--force", action="store_true", help="replace the outputs of an earlier run in --out"
+    )
     return parser
 
 
@@ -245,10 +331,11 @@ def main(argv=None):
     """Entry point of ``python -m sklearn_tpgmr`` and of the ``sklearn-tpgmr`` script."""
     args = build_parser().parse_args(argv)
     if args.command == "reproduce":
-        try:  # before any work: an --out that cannot be a folder fails now, not after the run
-            Path(args.out).mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            _say(f"error: --out: {args.out} cannot be used as the output folder ({exc}).")
+        # before any work: an --out that cannot be written, or holds an earlier run's outputs,
+        # fails now, not after the run
+        problem = _check_out(args.out, _OUTPUTS[args.task], args.force)
+        if problem is not None:
+            _say(f"error: --out: {problem}")
             return 2
         return TASKS[args.task][0](args)
     return 2  # argparse rejects unknown commands before this

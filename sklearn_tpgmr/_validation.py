@@ -286,24 +286,33 @@ class Integers(Interval):
 N_JOBS = [Integers(1, None), Integers(None, -1, closed="right"), None]
 
 
+def check_relevance_covariances(covariances):
+    """The per-step, per-frame relevance covariances ``(P, T, d, d)`` must be positive definite.
+
+    They are singular where the demonstrations do not vary at all in a frame at a step and
+    ``relevance_reg`` is 0: the log relevance would be -inf and every frame weight NaN.
+    """
+    smallest = np.linalg.eigvalsh(covariances)[..., 0]
+    if np.all(smallest > 0):
+        return
+    frame, step = (int(i) for i in np.argwhere(~(smallest > 0))[0])
+    raise ValueError(
+        f"the relevance covariance of frame {frame} at step {step} is singular (smallest "
+        f"eigenvalue {smallest[frame, step]:.3g}): the demonstrations do not vary there in that "
+        "frame. Set relevance_reg > 0."
+    )
+
+
 def check_gamma_range(gamma, log_relevance, name="gamma"):
     """γ times the log relevance must stay finite, or the frame weights α become NaN."""
-    log_m = np.asarray(log_relevance)
-    if not np.all(np.isfinite(log_m)):
-        raise ValueError(
-            "the frame relevance is not finite: a frame's local data have zero variance across "
-            "the demonstrations at some step (a singular relevance covariance); set "
-            "relevance_reg > 0."
-        )
-    top = float(np.max(np.abs(log_m))) if log_m.size else 0.0
+    top = float(np.max(np.abs(log_relevance)))
     values = np.atleast_1d(np.asarray(gamma, dtype=float))
     with np.errstate(over="ignore"):
-        products = values[:, None] * top
+        products = values * top
     if not np.all(np.isfinite(products)):
-        limit = np.finfo(float).max / top
         raise ValueError(
             f"{name}={gamma!r} overflows float64: γ multiplies log relevances of magnitude up "
-            f"to {top:.3g}, so |γ| must be below {limit:.3g}."
+            f"to {top:.3g}, so |γ| must be below {np.finfo(float).max / top:.3g}."
         )
 
 

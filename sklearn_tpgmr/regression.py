@@ -15,6 +15,7 @@ import numbers
 import numpy as np
 from scipy.optimize import minimize_scalar
 from sklearn.base import BaseEstimator, _fit_context
+from sklearn.exceptions import NotFittedError
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
@@ -27,6 +28,8 @@ from ._validation import (
     check_demos,
     check_frame_weights,
     check_frames,
+    check_gamma_range,
+    check_relevance_covariances,
     check_times,
 )
 from .mixture import TPGMM, TPGMMFitMixin, regularization_scale
@@ -197,6 +200,7 @@ class TPGMR(TPGMMFitMixin, TrajectoryRegressorMixin, BaseEstimator):
         X = check_demos(X)
         self._check_fit_data(X)
         frames, data = self._fit_mixture(X, frames)
+        self._fitted_fusion_ = self.fusion  # the state below is this order's
         self._reproduction_ = FUSIONS[self.fusion].prepare(
             self.weights_, self.means_, self.covariances_, self.reg_covar_, self.times_
         )
@@ -312,6 +316,11 @@ class TPGMR(TPGMMFitMixin, TrajectoryRegressorMixin, BaseEstimator):
             Covariances of the generated points; only when ``return_cov=True``.
         """
         check_is_fitted(self, "_reproduction_")
+        if self.fusion != getattr(self, "_fitted_fusion_", self.fusion):
+            raise NotFittedError(
+                f"This {type(self).__name__} was fitted with fusion={self._fitted_fusion_!r}, and "
+                f"fusion={self.fusion!r} was set afterwards; call fit again (or set it back)."
+            )
         times = self.times_ if times is None else check_times(times, np.size(times))
         frames, inverse = self._check_query_frames(frames, times.shape[0])
         if frame_weights is None:
@@ -520,7 +529,10 @@ class AlphaTPGMR(TPGMR):
                 f"smoothing_window={self.smoothing_window} is longer than the demonstrations "
                 f"({X.shape[1]} steps)."
             )
-        bounds = np.asarray(self.gamma_bounds, dtype=float)
+        try:
+            bounds = np.asarray(self.gamma_bounds, dtype=float)
+        except (TypeError, ValueError):
+            bounds = np.full(1, np.nan)  # reported below, with the parameter's name
         if bounds.shape != (2,) or not np.all(np.isfinite(bounds)) or not bounds[0] < bounds[1]:
             raise ValueError(
                 f"gamma_bounds must be two finite floats (low, high) with low < high; found "
@@ -538,7 +550,14 @@ class AlphaTPGMR(TPGMR):
         local = data.reshape(n, T, self.n_frames_in_, -1)[..., 1:]
         scale = regularization_scale(data, self.reg_covar_scale)[:, 1, None, None, None]
         self.relevance_covariances_ = relevance_covariances(local, self.relevance_reg * scale)
+        check_relevance_covariances(self.relevance_covariances_)
         self._log_relevance_ = log_relevance(self.relevance_covariances_, self.relevance)
+        auto = isinstance(self.gamma, str)
+        check_gamma_range(
+            self.gamma_bounds if auto else self.gamma,
+            self._log_relevance_,
+            "gamma_bounds" if auto else "gamma",
+        )
         if self.gamma == "auto":
             self.gamma_, self.gamma_search_ = self._tune_gamma(X, frames)
         else:

@@ -112,3 +112,59 @@ def test_masked_arrays_are_refused_unless_nothing_is_masked(demos, fitted):
     # Nothing masked: the data are the array's, nothing dropped.
     unmasked = np.ma.masked_array(X, mask=False)
     np.testing.assert_array_equal(TPGMR(3).fit(unmasked, F).predict(F), fitted["TPGMR"].predict(F))
+
+
+@pytest.mark.parametrize(
+    "params, match",
+    [
+        ({"gamma": 1e308}, r"gamma=1e\+308 overflows float64: .* \|γ\| must be below"),
+        ({"gamma": -1e308}, r"gamma=-1e\+308 overflows float64"),
+        (
+            {"gamma": "auto", "gamma_bounds": (-1e308, 1e308)},
+            r"gamma_bounds=\(-1e\+308, 1e\+308\) overflows float64",
+        ),
+        ({"gamma": "auto", "gamma_bounds": ("a", "b")}, r"gamma_bounds must be two finite floats"),
+    ],
+)
+def test_gamma_out_of_the_computable_range_is_named(demos, params, match):
+    X, F = demos
+    with pytest.raises(ValueError, match=match):
+        AlphaTPGMR(3, **params).fit(X, F)
+
+
+@pytest.mark.parametrize("fusion", ["product", "gmr"])
+def test_gamma_just_inside_the_range_gives_finite_reproductions(demos, fusion):
+    X, F = demos
+    model = AlphaTPGMR(3, gamma=-1e307, fusion=fusion).fit(X, F)
+    assert np.isfinite(model.frame_weights_).all() and np.isfinite(model.predict(F)).all()
+    # |γ| that large selects, at every step, the frame of highest relevance alone.
+    best = np.argmax(-model._log_relevance_, axis=0)
+    np.testing.assert_array_equal(model.frame_weights_.argmax(axis=0), best)
+
+
+@pytest.mark.parametrize("relevance", ["det", "norm"])
+def test_zero_relevance_variance_names_frame_step_and_relevance_reg(demos, relevance):
+    X, F = demos
+    X, F = X.copy(), F.copy()
+    F[:, 0] = np.eye(3)  # frame 0 at the origin, and every demonstration starting there
+    X[:, 0] = 0.0
+    with pytest.raises(
+        ValueError, match=r"covariance of frame 0 at step 0 is singular.*relevance_reg > 0"
+    ):
+        AlphaTPGMR(3, gamma=-1.0, relevance_reg=0.0, relevance=relevance).fit(X, F)
+
+
+@pytest.mark.parametrize("name", ["TPGMR", "AlphaTPGMR"])
+def test_changing_fusion_after_fit_asks_for_a_refit(fitted, demos, name):
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError
+
+    model = clone(fitted[name]).fit(*demos)
+    expected = model.predict(demos[1])
+    model.set_params(fusion="gmr")
+    with pytest.raises(NotFittedError, match=r"fitted with fusion='product', and fusion='gmr'"):
+        model.predict(demos[1])
+    model.set_params(fusion="product")
+    np.testing.assert_array_equal(model.predict(demos[1]), expected)
+    refitted = model.set_params(fusion="gmr").fit(*demos)
+    assert np.isfinite(refitted.predict(demos[1])).all()

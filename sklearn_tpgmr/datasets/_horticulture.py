@@ -205,6 +205,7 @@ def make_horticulture(
     random_state=None,
     *,
     directory=None,
+    overwrite=False,
     rate=100.0,
     sensor_noise=0.0005,
     orientation_noise=3.0,
@@ -243,7 +244,10 @@ def make_horticulture(
     directory : str or path-like, default=None
         Also write the study there: ``participant_XX/demo_Y.csv`` (plain CSV ``time,x,y,z,qx,
         qy,qz,qw,hand``) and ``study.json`` (layout, targets, styles, file names), readable by
-        :func:`load_horticulture`.
+        :func:`load_horticulture`. A directory already holding a study (its ``study.json``) is
+        refused unless ``overwrite=True``.
+    overwrite : bool, default=False
+        Replace the study in ``directory``: its manifest and the recordings it lists.
     rate : float, default=100.0
         Sampling rate of the recordings (Hz), with 20 % jitter on the time stamps.
     sensor_noise : float, default=0.0005
@@ -287,6 +291,11 @@ def make_horticulture(
         raise ValueError(f"n_repeats must be at most 9 (one 3 x 3 patch); found {n_repeats}.")
     if isinstance(rate, bool) or not isinstance(rate, numbers.Real) or not rate >= 5:
         raise ValueError(f"rate must be a float >= 5 (Hz); found {rate!r}.")
+    if directory is not None and not overwrite and (Path(directory) / "study.json").exists():
+        raise FileExistsError(
+            f"{Path(directory) / 'study.json'} exists: {directory} already holds a study. Pass "
+            "overwrite=True to replace it, or choose another directory."
+        )
     sensor_noise = _check_nonneg(sensor_noise, "sensor_noise")
     orientation_noise = np.radians(_check_nonneg(orientation_noise, "orientation_noise"))
     rng = check_random_state(random_state)
@@ -359,6 +368,35 @@ def _write_study(study, directory):
     return files
 
 
+def _check_layout(path, demos):
+    """The study's (n_participants, n_repeats), if the entries can fill that table.
+
+    Checked before the tables are allocated, so that a manifest naming participant 300,000,000
+    fails at once instead of allocating gigabytes.
+    """
+    try:
+        indices = np.array([(int(d["participant"]), int(d["repeat"])) for d in demos])
+    except KeyError as exc:
+        raise ValueError(
+            f"{path}: a demonstration entry lacks the key {exc.args[0]!r} (each needs "
+            "'participant', 'repeat', 'file' and 'target')."
+        ) from None
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise ValueError(f"{path}: a demonstration entry is malformed ({exc}).") from None
+    if indices.min() < 0:
+        raise ValueError(
+            f"{path}: participant and repeat indices must be >= 0; found {indices.min()}."
+        )
+    n_participants, n_repeats = (int(n) + 1 for n in indices.max(axis=0))
+    if n_participants * n_repeats > len(demos):
+        raise ValueError(
+            f"{path}: the entries name participants up to {n_participants - 1} and repeats up to "
+            f"{n_repeats - 1}, a {n_participants} x {n_repeats} study, but list only "
+            f"{len(demos)} demonstrations."
+        )
+    return n_participants, n_repeats
+
+
 def load_horticulture(directory):
     """Read a study written by :func:`make_horticulture` (or real data laid out the same way).
 
@@ -404,9 +442,10 @@ def load_horticulture(directory):
         )
     except (ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"{path}: not a study manifest ({exc!r}).") from None
+    if not isinstance(demos, list) or not demos:
+        raise ValueError(f"{path}: 'demos' must be a non-empty list of demonstration entries.")
+    n_participants, n_repeats = _check_layout(path, demos)
     try:
-        n_participants = 1 + max(int(d["participant"]) for d in demos)
-        n_repeats = 1 + max(int(d["repeat"]) for d in demos)
         recordings = [[None] * n_repeats for _ in range(n_participants)]
         targets = np.full((n_participants, n_repeats, 3), np.nan)
         index = np.full((n_participants, n_repeats), -1)

@@ -22,6 +22,35 @@ from .reaching import (
 
 __all__ = ["reproduce_reaching", "results_to_json"]
 
+# Table I leaves one demonstration out and αTP-GMR needs two to estimate frame relevance.
+_MIN_DEMOS = 3
+
+
+def check_reaching_data(data):
+    """Refuse, before any work, data the reaching experiments cannot run on.
+
+    The experiments need at least three demonstrations of a planar task (``d = 2``) with two
+    frames, start and goal: the grid moves the start frame over a plane and the generalisation
+    tests rotate it in that plane.
+    """
+    X, frames = np.asarray(data.X), np.asarray(data.frames)
+    if X.ndim != 3 or frames.ndim != 4:
+        raise ValueError(
+            f"the reaching experiments need demonstrations (n_demos, n_steps, 2) and static "
+            f"frames (n_demos, 2, 3, 3); found shapes {X.shape} and {frames.shape}."
+        )
+    if X.shape[0] < _MIN_DEMOS:
+        raise ValueError(
+            f"the reaching experiments need at least {_MIN_DEMOS} demonstrations (Table I leaves "
+            f"one out, and αTP-GMR needs two to estimate frame relevance); found {X.shape[0]}."
+        )
+    if X.shape[2] != 2 or frames.shape[1:] != (2, 3, 3):
+        raise ValueError(
+            "the reaching experiments are planar with a start and a goal frame: they need "
+            f"2-D demonstrations and 2 frames of shape (3, 3); found {X.shape[2]}-D "
+            f"demonstrations and frames of shape {frames.shape[1:]}."
+        )
+
 
 def _steps(progress):
     """Step reporter: ``step(i, n, label)`` announces a step and returns its ``done()``."""
@@ -72,6 +101,12 @@ def reproduce_reaching(
         ``"demos"`` (the data in the paper's direction with their pocket directions),
         ``"loo_demos"`` (the data as given), ``"paper"`` and ``"differences"``.
 
+    Raises
+    ------
+    ValueError
+        Before any work, for data the experiments cannot run on: fewer than three
+        demonstrations, or not planar (``d = 2``) with a start and a goal frame.
+
     Examples
     --------
     On three short generated demonstrations (the full-size run takes minutes):
@@ -90,6 +125,7 @@ def reproduce_reaching(
         source = source or "make_reaching(random_state=0)"
         is_paper_data = False
     else:
+        check_reaching_data(data)
         source = source or "user data"
         is_paper_data = True
     n_total = 5
