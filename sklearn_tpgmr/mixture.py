@@ -19,10 +19,10 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
-from threadpoolctl import ThreadpoolController
 
 from . import _gaussian as G
 from ._base import DemonstrationTagsMixin
+from ._blas import single_thread_blas
 from ._em import MIN_ITER, normalize_log_prob, run_em
 from ._validation import (
     MAX_ABS_VALUE,
@@ -55,16 +55,12 @@ _EM_BLOCK_DOUBLES = 2**18
 _SINGLE_THREAD_ABOVE = 2**20
 
 
-@functools.lru_cache(maxsize=1)
-def _threadpool_controller():
-    return ThreadpoolController()
-
-
 def _em_blas_threads(size):
-    """Context for EM on ``size`` point coordinates times components (see above)."""
+    """Context for EM on ``size`` point coordinates times components (see above); one limit
+    at a time, set and restored by one thread (:mod:`._blas`), so concurrent fits cannot leak it."""
     if size < _SINGLE_THREAD_ABOVE:
         return contextlib.nullcontext()
-    return _threadpool_controller().limit(limits=1, user_api="blas")
+    return single_thread_blas()
 
 
 def local_data(X, frames, times):
@@ -580,7 +576,7 @@ class TPGMM(TPGMMFitMixin, DemonstrationTagsMixin, DensityMixin, BaseEstimator):
         "init_params": [StrOptions({"time", "kmeans", "random"})],
         "reg_covar": [Interval(numbers.Real, 0.0, MAX_ABS_VALUE, closed="both")],
         "reg_covar_scale": [StrOptions({"absolute", "relative"})],
-        "tol": [Interval(numbers.Real, None, None, closed="neither")],
+        "tol": [Interval(numbers.Real, 0.0, None, closed="left")],
         "max_iter": [Integers(MIN_ITER + 1)],
         "random_state": ["random_state"],
         "verbose": ["verbose"],

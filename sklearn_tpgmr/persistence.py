@@ -128,11 +128,12 @@ def _skops_io():
 
 
 # What the package's objects hold besides its own types: plain containers and values, NumPy
-# arrays and scalars, a RandomState given as random_state. Unlike skops' defaults, no functions
-# (NumPy and SciPy ufuncs) and no other estimators: a file naming one is refused.
+# arrays and scalars, the masked arrays of a search's cv_results_, a RandomState given as
+# random_state. Unlike skops' defaults, no functions (NumPy and SciPy ufuncs) and no other
+# estimators: a file naming one is refused.
 _PLAIN_TYPES = frozenset(
     [f"builtins.{t}" for t in ("dict", "list", "tuple", "str", "int", "float", "bool")]
-    + ["numpy.ndarray", "numpy.random.mtrand.RandomState"]
+    + ["numpy.ndarray", "numpy.ma.MaskedArray", "numpy.random.mtrand.RandomState"]
     + sorted(
         {
             f"{t.__module__}.{t.__name__}"

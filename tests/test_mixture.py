@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from conftest import make_demos, random_frames
 from numpy.testing import assert_allclose, assert_array_equal
+from sklearn import config_context
 from sklearn.exceptions import ConvergenceWarning
 
 from sklearn_tpgmr import TPGMM
@@ -17,9 +18,10 @@ from sklearn_tpgmr.mixture import _init_time, local_data
 def test_lower_bound_never_decreases_without_regularisation(init_params):
     X, frames = make_demos(8, 60, noise=0.05)
     # A negative tol never stops early: EM runs on well past convergence, where only round-off is
-    # left to move the likelihood.
+    # left to move the likelihood. Parameter validation refuses it (a user's tol is >= 0), so it
+    # is skipped here.
     gmm = TPGMM(4, init_params=init_params, reg_covar=0.0, tol=-1.0, max_iter=150, random_state=0)
-    with pytest.warns(ConvergenceWarning):
+    with pytest.warns(ConvergenceWarning), config_context(skip_parameter_validation=True):
         gmm.fit(X, frames)
     assert gmm.lower_bounds_.shape == (150,)
     assert np.min(np.diff(gmm.lower_bounds_)) >= -1e-12

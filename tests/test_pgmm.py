@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sklearn import config_context
 from sklearn.base import clone
 from sklearn.exceptions import ConvergenceWarning, NotFittedError
 from sklearn.model_selection import GridSearchCV, LeaveOneOut, cross_val_score
@@ -98,11 +99,13 @@ def test_fitted_attributes_and_shapes(linear):
 
 
 def test_em_never_decreases_the_likelihood_without_regularisation():
-    # With reg_covar = 0 the M-step is the exact maximiser, so EM is monotone.
+    # With reg_covar = 0 the M-step is the exact maximiser, so EM is monotone. A negative tol
+    # (refused by parameter validation, skipped here) runs all max_iter iterations.
     data = _data02()
     model = MPGMM(times=data.times, reg_covar=0.0, tol=-1e6, max_iter=40)
     with pytest.warns(ConvergenceWarning, match="did not converge in max_iter=40"):
-        model.fit(data.X, data.frames)
+        with config_context(skip_parameter_validation=True):
+            model.fit(data.X, data.frames)
     assert model.n_iter_ == 40 and not model.converged_
     assert np.diff(model.lower_bounds_).min() > -1e-10
     assert model.lower_bounds_[-1] > model.lower_bounds_[0] + 1.0

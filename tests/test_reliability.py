@@ -6,7 +6,8 @@ import warnings
 import numpy as np
 import pytest
 from conftest import make_demos
-from sklearn.exceptions import ConvergenceWarning
+from sklearn.base import clone
+from sklearn.exceptions import ConvergenceWarning, NotFittedError
 from sklearn.utils._param_validation import InvalidParameterError
 
 from sklearn_tpgmr import MPGMM, TPGMM, TPGMR, AlphaTPGMR
@@ -48,6 +49,7 @@ def test_predict_at_no_time_stamps_is_refused(fitted, demos, name):
         (TPGMM, "n_components", True),
         (TPGMR, "n_components", np.True_),
         (TPGMR, "max_iter", True),
+        (TPGMM, "tol", -1e-3),
         (TPGMR, "reg_covar", 1e308),
         (TPGMR, "batch_size", True),
         (MPGMM, "batch_size", True),
@@ -156,9 +158,6 @@ def test_zero_relevance_variance_names_frame_step_and_relevance_reg(demos, relev
 
 @pytest.mark.parametrize("name", ["TPGMR", "AlphaTPGMR"])
 def test_changing_fusion_after_fit_asks_for_a_refit(fitted, demos, name):
-    from sklearn.base import clone
-    from sklearn.exceptions import NotFittedError
-
     model = clone(fitted[name]).fit(*demos)
     expected = model.predict(demos[1])
     model.set_params(fusion="gmr")
@@ -168,3 +167,72 @@ def test_changing_fusion_after_fit_asks_for_a_refit(fitted, demos, name):
     np.testing.assert_array_equal(model.predict(demos[1]), expected)
     refitted = model.set_params(fusion="gmr").fit(*demos)
     assert np.isfinite(refitted.predict(demos[1])).all()
+
+
+def _blas_threads():
+    from threadpoolctl import threadpool_info
+
+    return [info["num_threads"] for info in threadpool_info() if info["user_api"] == "blas"]
+
+
+@pytest.fixture
+def blas_before():
+    """The process's BLAS thread counts before the test; skip where one would hide a leak."""
+    pytest.importorskip("threadpoolctl")
+    before = _blas_threads()
+    if not before or min(before) < 2:
+        pytest.skip(f"needs a multithreaded BLAS library; found thread counts {before}")
+    return before
+
+
+def test_overlapping_single_thread_blocks_restore_the_original_count(blas_before):
+    # The order that leaked: A enters, B enters, A leaves, B leaves. With a limit each, B saved
+    # A's 1 and restored it last, leaving BLAS at one thread for the rest of the process.
+    import threading
+
+    from sklearn_tpgmr.mixture import _SINGLE_THREAD_ABOVE, _em_blas_threads
+
+    a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()
+    seen = {}
+
+    def first():
+        with _em_blas_threads(_SINGLE_THREAD_ABOVE):
+            a_in.set()
+            b_in.wait(10)
+            seen["both inside"] = _blas_threads()
+        a_out.set()
+
+    def second():
+        a_in.wait(10)
+        with _em_blas_threads(_SINGLE_THREAD_ABOVE):
+            b_in.set()
+            a_out.wait(10)
+            seen["second alone"] = _blas_threads()
+
+    threads = [threading.Thread(target=first), threading.Thread(target=second)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(30)
+    assert seen["both inside"] == [1] * len(blas_before)
+    assert seen["second alone"] == blas_before  # the first restored its own limit on leaving
+    assert _blas_threads() == blas_before
+
+
+def test_concurrent_large_fits_in_threads_leave_blas_as_it_was(blas_before):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from sklearn_tpgmr.mixture import _SINGLE_THREAD_ABOVE
+
+    X, F = make_demos(40, 300, random_state=1)
+    assert X.shape[0] * X.shape[1] * F.shape[1] * 3 * 15 >= _SINGLE_THREAD_ABOVE  # a large fit
+    # The first submitted fits less long: the order (A in, B in, A out, B out) that leaked.
+    models = [TPGMM(15, tol=0.0, max_iter=n, random_state=0) for n in (8, 20)]
+    for _ in range(5):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            with ThreadPoolExecutor(2) as pool:
+                fits = [pool.submit(clone(model).fit, X, F) for model in models]
+                for fit in fits:
+                    fit.result()
+        assert _blas_threads() == blas_before

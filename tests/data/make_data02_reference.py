@@ -11,6 +11,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import sklearn
 
 from sklearn_tpgmr import MPGMM, TPGMM, TPGMR, AlphaTPGMR
 from sklearn_tpgmr.datasets import load_pbdlib
@@ -81,7 +82,9 @@ def compute(path=DATA02):
                 loo.append(cls(times=TIMES).fit(X[keep], F[keep]).predict(F[i : i + 1])[0])
             out[f"loo_{name}"] = np.stack(loo)
         Xs, Fs = small_mpgmm_case()
-        p = MPGMM(n_components=3, max_iter=30, tol=-1e300).fit(Xs, Fs)
+        # tol < 0 (refused by parameter validation, skipped here) runs exactly max_iter steps
+        with sklearn.config_context(skip_parameter_validation=True):
+            p = MPGMM(n_components=3, max_iter=30, tol=-1e300).fit(Xs, Fs)
         for key in ("weights_", "centers_coef_", "covariances_", "lower_bounds_"):
             out[f"small_mpgmm_{key}"] = getattr(p, key)
     return out
