@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 from scipy.linalg import expm, solve_discrete_are
+from scipy.spatial.transform import Rotation
 
 from sklearn_tpgmr import TPGMR
 from sklearn_tpgmr.control import LQTracker, integrator_dynamics
@@ -405,3 +406,97 @@ def test_a_plan_replays_through_the_sawyer_adapter_with_velocities(tmp_path):
     assert np.abs(poses[..., 9:]).max() > 0.01  # they move
     with pytest.raises(ValueError, match=r"velocities must have shape \(2, 80, 3\)"):
         adapter.inverse_transform(plan.trajectories(mean), velocities=plan.velocities)
+
+
+def pose_reference(rng, n_queries=2, n_steps=40):
+    """[x, y, z, qx, qy, qz, qw, hand] turning about z, block-diagonal tangent covariances."""
+    euclid, cov_e, times = random_reference(rng, n_queries, n_steps, n_dims=4, uneven=False)
+    angle = np.linspace(0.0, 1.5, n_steps)[None, :, None] * [0.0, 0.0, 1.0]
+    quat = Rotation.from_rotvec(np.tile(angle, (n_queries, 1, 1)).reshape(-1, 3))
+    quat = quat.as_quat().reshape(n_queries, n_steps, 4)
+    mean = np.concatenate([euclid[..., :3], quat, euclid[..., 3:]], axis=-1)
+    cov = np.zeros((n_queries, n_steps, 7, 7))
+    tangent = np.array([0, 1, 2, 6])
+    cov[:, :, tangent[:, None], tangent] = cov_e
+    cov[..., [3, 4, 5], [3, 4, 5]] = 0.02
+    return mean, cov, times, euclid, cov_e
+
+
+def hamilton(a, b):
+    """Quaternion products ``a ⊗ b`` in (x, y, z, w) order, written out."""
+    (ax, ay, az, aw), (bx, by, bz, bw) = np.moveaxis(a, -1, 0), np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
+def geodesic_angle(a, b):
+    return 2 * np.arccos(np.clip(np.abs(np.sum(a * b, axis=-1)), 0.0, 1.0))
+
+
+def test_the_orientation_is_tracked_in_the_tangent_space_from_q0():
+    rng = np.random.default_rng(6)
+    mean, cov, times, euclid, cov_e = pose_reference(rng)
+    reference_q = mean[..., 3:7]
+    tilt = np.array([np.sin(np.radians(15)), 0.0, 0.0, np.cos(np.radians(15))])  # 30° about x
+    q0 = hamilton(reference_q[:, 0], tilt)
+    x0 = euclid[:, 0] + 0.05
+    via = [(times[20], euclid[:, 20] + 0.1, 1e4)]
+    tracker = LQTracker(control_weight=1e-3)
+    plan = tracker.plan(mean, cov, times, x0=x0, orientation=3, q0=q0, via_points=via)
+    assert plan.rotation == 3 and plan.states.shape == (2, 40, 2, 7)
+    # Start: the rotation vector of q_ref^-1 ⊗ q0, written out, is 30° about x.
+    relative = hamilton(reference_q[:, 0] * [-1, -1, -1, 1], q0)
+    half = np.arctan2(np.linalg.norm(relative[:, :3], axis=-1), relative[:, 3])
+    omega0 = 2 * half[:, None] * relative[:, :3] / np.sin(half)[:, None]
+    assert_allclose(plan.states[:, 0, 0, 3:6], omega0, atol=1e-12)
+    assert_allclose(omega0, [[np.radians(30), 0, 0]] * 2, atol=1e-12)
+    states = plan.trajectories(mean)
+    assert_allclose(geodesic_angle(states[:, 0, 3:7], q0), 0.0, atol=1e-7)
+    # Back to the reference's orientation: from 30° to under 1° within 20 steps (0.4 s).
+    angle = np.degrees(geodesic_angle(states[..., 3:7], reference_q))
+    assert_allclose(angle[:, 0], 30.0, atol=1e-6)
+    assert np.all(angle[:, 20:] < 1.0) and np.all(angle[:, 10] > 1.0)
+    assert_allclose(np.linalg.norm(states[..., 3:7], axis=-1), 1.0, atol=1e-12)
+    # Block-diagonal covariances decouple the orientation from the rest: the Euclidean part is
+    # the plan with the orientation left to the reference.
+    left = tracker.plan(mean, cov, times, x0=x0, orientation=3, via_points=via)
+    assert_allclose(np.delete(plan.states, [3, 4, 5], axis=-1), left.states, atol=1e-12)
+    assert_allclose(states[..., [0, 1, 2, 7]], left.trajectories(mean)[..., [0, 1, 2, 7]])
+    # q and -q are the same orientation, in the reference and in q0.
+    flipped = mean.copy()
+    flipped[:, ::2, 3:7] *= -1
+    again = tracker.plan(flipped, cov, times, x0=x0, orientation=3, q0=-q0, via_points=via)
+    assert_allclose(again.states, plan.states, atol=1e-12)
+    # Started on the reference's orientation, the orientation stays on it.
+    on = tracker.plan(mean, cov, times, x0=x0, orientation=3, q0=reference_q[:, 0])
+    assert_allclose(on.states[..., 3:6], 0.0, atol=1e-12)
+
+
+def test_orientation_tracking_uses_the_correlations_of_the_tangent_covariance():
+    """Positions correlated with the orientation: pushing the position turns the orientation."""
+    rng = np.random.default_rng(7)
+    mean, cov, times, euclid, _ = pose_reference(rng, n_queries=1)
+    L = 0.1 * rng.standard_normal((1, 1, 7, 7))
+    cov = np.broadcast_to(L @ np.swapaxes(L, -1, -2) + 1e-3 * np.eye(7), cov.shape)  # correlated
+    q_ref = mean[:, 0, 3:7]
+    plan = LQTracker().plan(
+        mean, cov, times, x0=euclid[:, 0] + [0.2, 0, 0, 0], orientation=3, q0=q_ref
+    )
+    assert np.abs(plan.states[0, 1:, 0, 3]).max() > 1e-3  # x off the mean: ωx follows it
+    single = LQTracker().plan(
+        mean, cov, times, x0=euclid[:, 0] + [0.2, 0, 0, 0], orientation=3, q0=q_ref[0]
+    )
+    assert_allclose(single.states, plan.states, atol=1e-14)
+    with pytest.raises(ValueError, match="q0 is an orientation"):
+        LQTracker().plan(euclid, cov[..., :4, :4], times, q0=q_ref)
+    with pytest.raises(ValueError, match=r"q0 must have shape \(4,\) or \(1, 4\)"):
+        LQTracker().plan(mean, cov, times, orientation=3, q0=np.ones(3))
+    with pytest.raises(ValueError, match="q0 must hold unit quaternions"):
+        LQTracker().plan(mean, cov, times, orientation=3, q0=np.zeros(4))

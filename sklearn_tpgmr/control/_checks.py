@@ -1,20 +1,32 @@
 """Validation of the tracker's inputs: reproductions, start states, via-points, pose layouts."""
 
 import numbers
+from typing import NamedTuple
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .. import _gaussian as G
 from .._validation import _as_float_array, _check_finite, check_times
 
 
-def _euclidean_part(mean, cov, orientation):
-    """The columns to track: all, or for a pose reproduction all but the quaternion's."""
-    mean = _as_float_array(mean, "mean")
-    columns = np.arange(mean.shape[-1] if mean.ndim else 0)
-    if orientation is None:
-        return mean, cov, columns
-    n = columns.shape[0]
+class Layout(NamedTuple):
+    """What the plan's dimensions are: ``reference`` and ``cov`` over them, and their meaning.
+
+    ``columns``: the reproduction's columns of the plan's Euclidean dimensions ``dims``;
+    ``rotation``: the first of the plan's three tangent-space orientation dimensions (None when
+    the orientation is not tracked); ``omega0``: the start's orientation in that tangent space.
+    """
+
+    reference: np.ndarray
+    cov: np.ndarray
+    columns: np.ndarray
+    dims: np.ndarray
+    rotation: int | None = None
+    omega0: np.ndarray | None = None
+
+
+def _quaternion_columns(orientation, n):
     quat = np.atleast_1d(np.asarray(orientation))
     if quat.shape == (1,) and np.issubdtype(quat.dtype, np.integer):
         quat = quat[0] + np.arange(4)
@@ -29,6 +41,21 @@ def _euclidean_part(mean, cov, orientation):
             "orientation must name four consecutive quaternion columns of mean, as the first "
             f"index (an int) or the four indices, within its {n} columns; found {orientation!r}."
         )
+    return quat
+
+
+def tracked_layout(mean, cov, orientation, q0):
+    """The dimensions to plan: all columns; a pose's Euclidean ones; or those and its tangent."""
+    mean = _as_float_array(mean, "mean")
+    columns = np.arange(mean.shape[-1] if mean.ndim else 0)
+    if orientation is None:
+        if q0 is not None:
+            raise ValueError(
+                "q0 is an orientation: it needs orientation= (the quaternion columns)."
+            )
+        return Layout(mean, cov, columns, columns)
+    n = columns.shape[0]
+    quat = _quaternion_columns(orientation, n)
     cov = _as_float_array(cov, "cov")
     if cov.shape[-2:] != (n - 1, n - 1):
         raise ValueError(
@@ -36,11 +63,35 @@ def _euclidean_part(mean, cov, orientation):
             f"space, as predict(..., return_cov=True) gives); found {cov.shape}."
         )
     keep = np.setdiff1d(columns, quat)
-    tangent = np.r_[np.arange(quat[0]), np.arange(quat[0] + 3, n - 1)]
-    return mean[..., keep], cov[..., tangent[:, None], tangent], keep
+    k = int(quat[0])
+    tangent = np.r_[np.arange(k), np.arange(k + 3, n - 1)]  # the Euclidean rows of cov
+    if q0 is None:
+        return Layout(mean[..., keep], cov[..., tangent[:, None], tangent], keep, np.arange(n - 4))
+    _check_mean(mean)
+    omega0 = tangent_of(mean[:, 0, quat], q0)
+    reference = np.zeros(mean.shape[:-1] + (n - 1,))
+    reference[..., tangent] = mean[..., keep]  # the orientation's reference is 0 in its tangent
+    return Layout(reference, cov, keep, tangent, k, omega0)
 
 
-def _check_reference(mean, cov, times):
+def tangent_of(reference, q0):
+    """Body-frame rotation vectors ``log(q_ref^-1 q0)`` of the start orientations, (Q, 3)."""
+    q = _as_float_array(q0, "q0")
+    n_queries = reference.shape[0]
+    if q.shape not in ((4,), (n_queries, 4)):
+        raise ValueError(
+            f"q0 must have shape (4,) or ({n_queries}, 4) (unit quaternions x, y, z, w); found "
+            f"{q.shape}."
+        )
+    _check_finite(q, "q0")
+    norm = np.linalg.norm(q, axis=-1)
+    if np.any(norm < 1e-6):
+        raise ValueError("q0 must hold unit quaternions (x, y, z, w); found one of norm 0.")
+    q = np.array(np.broadcast_to(q / norm[..., None], reference.shape))  # scipy needs writable
+    return (Rotation.from_quat(reference).inv() * Rotation.from_quat(q)).as_rotvec()
+
+
+def _check_mean(mean):
     mean = _as_float_array(mean, "mean")
     if mean.ndim != 3:
         hint = " One reproduction of shape (n_steps, n_dims) needs a leading axis: mean[None]."
@@ -51,6 +102,11 @@ def _check_reference(mean, cov, times):
     if 0 in mean.shape or mean.shape[1] < 2:
         raise ValueError(f"mean needs at least 2 steps and 1 dimension; found shape {mean.shape}.")
     _check_finite(mean, "mean")
+    return mean
+
+
+def _check_reference(mean, cov, times):
+    mean = _check_mean(mean)
     cov = _as_float_array(cov, "cov")
     expected = mean.shape + (mean.shape[-1],)
     if cov.shape != expected:
@@ -105,8 +161,11 @@ def _via_precision(value, n_dims, i):
     return lam
 
 
-def _add_via_points(via_points, precision, info, times):
-    """Fold each via-point into its step's Gaussian: precisions add, so do informations."""
+def _add_via_points(via_points, precision, info, times, dims):
+    """Fold each via-point into its step's Gaussian: precisions add, so do informations.
+
+    Via-points are over the plan's dimensions ``dims`` (its Euclidean ones).
+    """
     if via_points is None:
         return precision, info
     if not isinstance(via_points, list | tuple):
@@ -114,8 +173,9 @@ def _add_via_points(via_points, precision, info, times):
             "via_points must be a list of (time, position, precision) tuples; found "
             f"{type(via_points).__name__}."
         )
-    n_dims, _, n_queries = info.shape
+    n_dims, n_queries = len(dims), info.shape[2]
     precision, info = precision.copy(), info.copy()
+    block = np.ix_(dims, dims)
     for i, item in enumerate(via_points):
         if not isinstance(item, list | tuple) or len(item) != 3:
             raise ValueError(
@@ -137,6 +197,6 @@ def _add_via_points(via_points, precision, info, times):
             )
         _check_finite(p, f"via_points[{i}] position")
         lam = _via_precision(lam, n_dims, i)
-        precision[:, :, step] += lam[..., None]
-        info[:, step] += lam @ np.broadcast_to(p, (n_queries, n_dims)).T
+        precision[block + (step,)] += lam[..., None]
+        info[dims, step] += lam @ np.broadcast_to(p, (n_queries, n_dims)).T
     return precision, info

@@ -3,10 +3,11 @@
 from typing import NamedTuple
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .. import _gaussian as G
 from .._validation import _as_float_array, _check_finite
-from ._checks import _add_via_points, _check_reference, _check_x0, _euclidean_part
+from ._checks import _add_via_points, _check_reference, _check_x0, tracked_layout
 from ._dynamics import _check_order, _full_dynamics
 from ._solvers import _batch_solve, _riccati, _roll_out
 
@@ -31,8 +32,11 @@ class TrackingPlan(NamedTuple):
     times : ndarray of shape (n_steps,)
         The time stamps of the plan.
     columns : ndarray of int
-        The columns of the reproduction the plan tracks (its ``n_dims``): all of a Euclidean
-        reproduction's, all but the quaternion's of a pose model's.
+        The columns of the reproduction that the plan's Euclidean dimensions track: all of a
+        Euclidean reproduction's, all but the quaternion's of a pose model's.
+    rotation : int or None, default=None
+        When the orientation is tracked (``q0``), the first of the plan's three tangent-space
+        orientation dimensions (body-frame rotation vectors from the reference); else None.
 
     Examples
     --------
@@ -51,6 +55,7 @@ class TrackingPlan(NamedTuple):
     gains: np.ndarray
     times: np.ndarray
     columns: np.ndarray
+    rotation: int | None = None
 
     @property
     def positions(self):
@@ -67,8 +72,9 @@ class TrackingPlan(NamedTuple):
     def trajectories(self, mean):
         """The reference with its tracked columns replaced by the planned positions.
 
-        For a pose model the quaternion columns stay the reference's: state trajectories to
-        replay, e.g. through the Sawyer adapter's ``inverse_transform``.
+        For a pose model the quaternion columns stay the reference's, or, when the orientation
+        is tracked, become ``q_ref ⊗ exp(omega)`` (sign-continuous with the reference): state
+        trajectories to replay, e.g. through the Sawyer adapter's ``inverse_transform``.
 
         Parameters
         ----------
@@ -100,7 +106,18 @@ class TrackingPlan(NamedTuple):
                 f"mean must have {self.states.shape[:2]} queries and steps, as the plan; found "
                 f"shape {states.shape}."
             )
-        states[..., self.columns] = self.positions
+        if self.rotation is None:
+            states[..., self.columns] = self.positions
+            return states
+        omega = np.arange(self.rotation, self.rotation + 3)
+        states[..., self.columns] = np.delete(self.positions, omega, axis=-1)
+        quat = np.setdiff1d(np.arange(states.shape[-1]), self.columns)
+        turned = Rotation.from_quat(states[..., quat].reshape(-1, 4)) * Rotation.from_rotvec(
+            self.positions[..., omega].reshape(-1, 3)
+        )
+        q = turned.as_quat().reshape(states[..., quat].shape)
+        same_side = np.sum(q * states[..., quat], axis=-1, keepdims=True) >= 0
+        states[..., quat] = np.where(same_side, q, -q)
         return states
 
     def command(self, step, state):
@@ -207,7 +224,7 @@ class LQTracker:
             raise ValueError(f"control_weight must be positive; found {r.tolist()}.")
         return order, np.broadcast_to(r, (n_dims,)).astype(float)
 
-    def plan(self, mean, cov, times, *, x0=None, via_points=None, orientation=None):
+    def plan(self, mean, cov, times, *, x0=None, via_points=None, orientation=None, q0=None):
         """Plan controller-ready trajectories that track reproductions.
 
         Parameters
@@ -235,9 +252,19 @@ class LQTracker:
             columns, or their indices. The plan then tracks the other columns (positions, hand)
             with the matching rows of ``cov``, which is in the tangent space
             ``(n_features - 1)``-square with the three rotation-vector coordinates in the
-            quaternion's place. The orientation is left to the reference: not tracked, not
-            started from the robot's orientation, no gains; ``x0`` and via-points are over the
-            tracked columns.
+            quaternion's place. Without ``q0`` the orientation is left to the reference: not
+            tracked, not started from the robot's orientation, no gains. ``x0`` and via-points
+            are over the Euclidean columns (``plan.columns``).
+        q0 : array-like of shape (4,) or (n_queries, 4), default=None
+            With ``orientation``: the robot's current orientation (unit quaternion ``x, y, z,
+            w``; ``q`` and ``-q`` alike). The orientation is then tracked too, in the tangent
+            space around the reference: the plan gains three dimensions ``omega`` (at
+            ``plan.rotation``, where the quaternion was), the body-frame rotation vector
+            ``log(q_ref^-1 q)`` from the reference's orientation, with reference 0, the
+            covariances' orientation block (and its correlations with the rest) as weights, and
+            the same chain of integrators; it starts at ``log(q_ref^-1 q0)``. A first-order
+            model (the reference's own rotation is taken as followed exactly), accurate for
+            deviations of a few tens of degrees.
 
         Returns
         -------
@@ -257,15 +284,15 @@ class LQTracker:
         >>> plan.positions[0, 100].round(2).tolist()
         [0.5, 0.0]
         """
-        mean, cov, columns = _euclidean_part(mean, cov, orientation)
-        mean, cov, times = _check_reference(mean, cov, times)
+        layout = tracked_layout(mean, cov, orientation, q0)
+        mean, cov, times = _check_reference(layout.reference, layout.cov, times)
         n_queries, n_steps, n_dims = mean.shape
         order, r = self._check_params(n_dims)
-        x0 = _check_x0(x0, mean, order)
+        x0 = _start_state(x0, mean, order, layout)
         # Entry-major layout (trailing axes: steps, queries): small matrices, long vectors.
         precision = G.ldl_inv_soa(G.ldl_soa(cov.transpose(2, 3, 1, 0), "reproduction covariance"))
         info = np.einsum("detq,qte->dtq", precision, mean)
-        precision, info = _add_via_points(via_points, precision, info, times)
+        precision, info = _add_via_points(via_points, precision, info, times, layout.dims)
         A, B = _full_dynamics(times, order, n_dims)
         gains, feedforward = _riccati(A, B, precision, info, r)
         if self.method == "riccati":
@@ -278,5 +305,18 @@ class LQTracker:
             commands,
             np.ascontiguousarray(gains.transpose(3, 0, 1, 2)).reshape(shape),
             times.copy(),
-            columns,
+            layout.columns,
+            layout.rotation,
         )
+
+
+def _start_state(x0, reference, order, layout):
+    """``x0`` over the Euclidean dimensions, with the start orientation's tangent if tracked."""
+    euclid = _check_x0(x0, reference[..., layout.dims], order)
+    n_queries, n_dims = reference.shape[0], reference.shape[-1]
+    if layout.rotation is None:
+        return euclid
+    state = np.zeros((n_queries, order, n_dims))
+    state[:, :, layout.dims] = euclid.reshape(n_queries, order, -1)
+    state[:, 0, layout.rotation : layout.rotation + 3] = layout.omega0
+    return state.reshape(n_queries, -1)
