@@ -23,6 +23,7 @@ from sklearn.utils.validation import check_is_fitted
 from . import _gaussian as G
 from ._base import DemonstrationTagsMixin
 from ._blas import single_thread_blas
+from ._criteria import TPGMMCriteriaMixin
 from ._em import MIN_ITER, normalize_log_prob, run_em
 from ._validation import (
     MAX_ABS_VALUE,
@@ -478,7 +479,7 @@ class TPGMMFitMixin:
         return frames, data
 
 
-class TPGMM(TPGMMFitMixin, DemonstrationTagsMixin, DensityMixin, BaseEstimator):
+class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMixin, BaseEstimator):
     """Task-parameterised Gaussian mixture model fitted by EM over frames.
 
     Each component has one prior and, in every frame, a Gaussian over ``[t, local x]``. The

@@ -17,6 +17,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
 from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
+from ._criteria import PGMMCriteriaMixin
 from ._em import run_em
 from ._validation import (
     N_JOBS,
@@ -158,7 +159,7 @@ def _fit_pgmm(xi, omega, estimator):
     return {"weights": weights, "centers_coef": coef, "covariances": covariances, **diagnostics}
 
 
-class MPGMM(TrajectoryRegressorMixin, BaseEstimator):
+class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, BaseEstimator):
     """Parametric Gaussian mixture model with GMR on time (the paper's mPGMM baseline).
 
     A single mixture over ``[t, x]`` in global coordinates whose centres are linear in a vector

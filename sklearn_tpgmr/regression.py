@@ -20,7 +20,9 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
+from ._criteria import TPGMMCriteriaMixin
 from ._fusion import FUSIONS, checked_inverse, frame_maps
+from ._sampling import TrajectorySamplingMixin
 from ._validation import (
     MAX_FRAME_CONDITION,
     N_JOBS,
@@ -47,7 +49,13 @@ __all__ = ["TPGMR", "AlphaTPGMR"]
 _CHUNK_DOUBLES = 2**17
 
 
-class TPGMR(TPGMMFitMixin, TrajectoryRegressorMixin, BaseEstimator):
+class TPGMR(
+    TPGMMCriteriaMixin,
+    TrajectorySamplingMixin,
+    TPGMMFitMixin,
+    TrajectoryRegressorMixin,
+    BaseEstimator,
+):
     """Task-parameterised Gaussian mixture regression (TP-GMR).
 
     Learns a TP-GMM from demonstrations seen in their task frames and reproduces trajectories for
