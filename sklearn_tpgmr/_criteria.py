@@ -14,7 +14,7 @@ from sklearn.utils.validation import check_is_fitted
 from . import _gaussian as G
 from ._validation import check_demos, check_frames
 
-__all__ = ["PGMMCriteriaMixin", "TPGMMCriteriaMixin"]
+__all__ = ["PGMMCriteriaMixin", "TPGMMCriteriaMixin", "moved_components"]
 
 _PARAMETER_COUNTS = """
 The number of free parameters ``p`` of a TP-GMM with ``K`` components, ``P`` frames and
@@ -38,6 +38,46 @@ situations than ``L`` the data determine fewer). Compare criteria within one kin
 on the same data only."""
 # Indented as the docstrings it goes into.
 _PARAMETER_COUNTS = textwrap.indent(_PARAMETER_COUNTS.strip(), " " * 8).lstrip()
+
+
+def moved_components(means, covariances, frames, weights=None):
+    """A TP-GMM's components moved by frames, and their (weighted) product over the frames.
+
+    Parameters
+    ----------
+    means : ndarray of shape (K, P, D)
+        Per-frame means over ``[t, local x]``.
+    covariances : ndarray of shape (K, P, D, D)
+    frames : ndarray of shape (n, P, d+1, d+1) or (n, S, P, d+1, d+1)
+        Validated frames (static, or one set per step).
+    weights : ndarray broadcastable to (n, S, K, P), default=None
+        Precision scales of the frames in the product (paper eq. 5); None is the plain product.
+
+    Returns
+    -------
+    moved_means, moved_covariances : ndarrays of shape (n, S, K, P, D[, D])
+        Every component seen from each frame in global coordinates (time unchanged).
+    mean, cov : ndarrays of shape (n, S, K, D[, D])
+        Their product over the frames: the Gaussians of paper eq. (3).
+    """
+    if frames.ndim == 4:
+        frames = frames[:, None]
+    d = frames.shape[-1] - 1
+    A = np.zeros(frames.shape[:3] + (d + 1, d + 1))
+    A[..., 0, 0] = 1.0
+    A[..., 1:, 1:] = frames[..., :d, :d]
+    b = np.zeros(frames.shape[:3] + (d + 1,))
+    b[..., 1:] = frames[..., :d, d]
+    A = A[:, :, None]  # (n, S, 1, P, D, D)
+    moved_means = np.einsum("nskpij,kpj->nskpi", A, means) + b[:, :, None]
+    moved_covs = G.symmetrize(A @ covariances @ np.swapaxes(A, -1, -2))
+    B = np.linalg.inv(A)
+    precisions = np.swapaxes(B, -1, -2) @ G.inv_spd(covariances) @ B
+    if weights is not None:
+        precisions = precisions * np.asarray(weights)[..., None, None]
+    info = np.einsum("...pij,...pj->...i", precisions, moved_means)
+    cov = G.inv_spd(G.symmetrize(precisions.sum(axis=-3)), "product precision")
+    return moved_means, moved_covs, np.einsum("...ij,...j->...i", cov, info), cov
 
 
 class _InformationCriteriaMixin:
@@ -140,22 +180,9 @@ class TPGMMCriteriaMixin(_InformationCriteriaMixin):
 
     def _log_likelihood(self, X, frames):
         X, frames = self._checked(X, frames)
-        n, T, d = X.shape
-        # Every component moved by each frame of a demonstration (or step), then the product over
-        # the frames: the Gaussian over [t, x] in global coordinates of paper eq. (3).
-        if frames.ndim == 4:
-            frames = frames[:, None]  # (n, S, P, d+1, d+1), S = 1 or T
-        A = np.zeros(frames.shape[:3] + (d + 1, d + 1))
-        A[..., 0, 0] = 1.0
-        A[..., 1:, 1:] = frames[..., :d, :d]
-        b = np.zeros(frames.shape[:3] + (d + 1,))
-        b[..., 1:] = frames[..., :d, d]
-        B = np.linalg.inv(A)[:, :, None]  # (n, S, 1, P, D, D)
-        moved_precisions = np.swapaxes(B, -1, -2) @ G.inv_spd(self.covariances_) @ B
-        moved_means = np.einsum("nspij,kpj->nskpi", A, self.means_) + b[:, :, None]
-        info = np.einsum("...pij,...pj->...i", moved_precisions, moved_means)
-        cov = G.inv_spd(G.symmetrize(moved_precisions.sum(axis=-3)), "product precision")
-        mean = np.einsum("...ij,...j->...i", cov, info)  # (n, S, K, D)
+        n, T, _ = X.shape
+        # The product over each demonstration's (or step's) frames: (n, S, K, D[, D]).
+        _, _, mean, cov = moved_components(self.means_, self.covariances_, frames)
         xi = np.concatenate([np.broadcast_to(self.times_[None, :, None], (n, T, 1)), X], axis=-1)
         log_prob = np.log(self.weights_) + G.log_pdf(xi[:, :, None], mean, cov)  # (n, T, K)
         return float(logsumexp(log_prob, axis=-1).sum()), n * T

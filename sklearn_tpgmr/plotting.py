@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._model_plots import plot_frame_weights, plot_model  # a fitted model's figures
 from .frames import split
 
 __all__ = [
@@ -23,6 +24,9 @@ __all__ = [
     "save_reaching_figures",
     "plot_grasp_errors",
     "save_horticulture_figures",
+    # a fitted model's figures
+    "plot_model",
+    "plot_frame_weights",
 ]
 
 START_COLOR, GOAL_COLOR = "tab:red", "tab:blue"
