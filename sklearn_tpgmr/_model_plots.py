@@ -42,7 +42,7 @@ def _check_model(model):
         raise ValueError(f"plot_model needs 2-D positions or more; found {model.n_features_in_}.")
 
 
-def plot_model(model, frames=None, *, n_std=2.0, length_unit="m", time_unit="s"):
+def plot_model(model, frames=None, *, n_std=2.0, length_unit="m", time_unit="s", fig=None):
     """Each component's covariance in every frame and, for given frames, the fused model.
 
     The picture of TP-GMM papers: one panel per frame with the components' ellipses over the
@@ -63,6 +63,9 @@ def plot_model(model, frames=None, *, n_std=2.0, length_unit="m", time_unit="s")
         Standard deviations of the ellipses and of the tube.
     length_unit, time_unit : str, default="m", "s"
         Units of the positions and of the time stamps, for the axis labels.
+    fig : matplotlib.figure.Figure, default=None
+        An empty figure to draw into (``plt.figure()`` to show it with pyplot); None makes a
+        new one without pyplot.
 
     Returns
     -------
@@ -94,7 +97,11 @@ def plot_model(model, frames=None, *, n_std=2.0, length_unit="m", time_unit="s")
         if not hasattr(model, "predict"):
             raise TypeError(f"the fused panel needs a regressor; {type(model).__name__} has none.")
     n_panels = P + (frames is not None)
-    fig = _figure(figsize=(4.2 * n_panels, 4.2), layout="constrained")
+    if fig is None:
+        fig = _figure(figsize=(4.2 * n_panels, 4.2), layout="constrained")
+    else:
+        fig.set_size_inches(4.2 * n_panels, 4.2)
+        fig.set_layout_engine("constrained")
     axes = np.atleast_1d(fig.subplots(1, n_panels))
     for j in range(P):
         ax = axes[j]
@@ -145,8 +152,8 @@ def _fused_panel(ax, model, frames, n_std, length_unit, time_unit):
             label="fused components (product)" if k == 0 else None,
         )  # fmt: skip
     ax.plot(*y[0, :, :2].T, color="tab:orange", lw=2.0, label="reproduction (mean)")
-    ax.set_title(f"fused model and reproduction (time {model.times_[0]:g}–{model.times_[-1]:g} "
-                 f"{time_unit})")  # fmt: skip
+    t0, t1 = model.times_[0], model.times_[-1]
+    ax.set_title(f"fused model and reproduction\n(time {t0:g} to {t1:g} {time_unit})")
     ax.set_xlabel(f"x1 ({length_unit})")
     ax.set_ylabel(f"x2 ({length_unit})")
     ax.set_aspect("equal", adjustable="datalim")
