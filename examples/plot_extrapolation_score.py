@@ -1,7 +1,7 @@
 """
-===========================================
+=============================================
 How far to trust a query: extrapolation score
-===========================================
+=============================================
 
 A reproduction for frames far from the demonstrated ones is an extrapolation, and TP-GMR's
 errors grow there. :func:`~sklearn_tpgmr.extrapolation.extrapolation_score` says, per query,

@@ -14,7 +14,7 @@ import warnings
 
 import numpy as np
 from scipy.optimize import minimize_scalar
-from sklearn.exceptions import FitFailedWarning
+from sklearn.exceptions import FitFailedWarning, NotFittedError
 from sklearn.metrics import check_scoring, get_scorer_names
 from sklearn.metrics._scorer import _check_multimetric_scoring, _MultimetricScorer
 from sklearn.model_selection._search import BaseSearchCV
@@ -535,6 +535,17 @@ class GoldenSectionSearchCV(BaseSearchCV):
         """
         self._check_refitted("predict")
         return self.best_estimator_.predict(frames, **kwargs)
+
+    @property
+    def n_features_in_(self):
+        """Features of the demonstrations the best estimator was fitted on."""
+        try:
+            check_is_fitted(self)
+        except NotFittedError as exc:
+            raise AttributeError(
+                f"{type(self).__name__} has no n_features_in_ before fit."
+            ) from exc
+        return self.best_estimator_.n_features_in_
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
