@@ -42,6 +42,21 @@ def _check_model(model):
         raise ValueError(f"plot_model needs 2-D positions or more; found {model.n_features_in_}.")
 
 
+def _check_situation(model, frames):
+    """One situation's static frames as ``(1, P, d+1, d+1)``, for a regressor."""
+    P, d = model.n_frames_in_, model.n_features_in_
+    frames = np.asarray(frames, dtype=float)
+    frames = check_frames(frames[None] if frames.ndim == 3 else frames, n_features=d)
+    if frames.shape[0] != 1 or frames.ndim != 4 or frames.shape[1] != P:
+        raise ValueError(
+            f"frames must be one situation's {P} static frames, ({P}, {d + 1}, {d + 1}); "
+            f"found shape {frames.shape}."
+        )
+    if not hasattr(model, "predict"):
+        raise TypeError(f"the fused panel needs a regressor; {type(model).__name__} has none.")
+    return frames
+
+
 def plot_model(model, frames=None, *, n_std=2.0, length_unit="m", time_unit="s", fig=None):
     """Each component's covariance in every frame and, for given frames, the fused model.
 
@@ -85,17 +100,8 @@ def plot_model(model, frames=None, *, n_std=2.0, length_unit="m", time_unit="s",
 
     _check_model(model)
     K, P, _ = model.means_.shape
-    d = model.n_features_in_
     if frames is not None:
-        frames = np.asarray(frames, dtype=float)
-        frames = check_frames(frames[None] if frames.ndim == 3 else frames, n_features=d)
-        if frames.shape[0] != 1 or frames.ndim != 4 or frames.shape[1] != P:
-            raise ValueError(
-                f"frames must be one situation's {P} static frames, ({P}, {d + 1}, {d + 1}); "
-                f"found shape {frames.shape}."
-            )
-        if not hasattr(model, "predict"):
-            raise TypeError(f"the fused panel needs a regressor; {type(model).__name__} has none.")
+        frames = _check_situation(model, frames)
     n_panels = P + (frames is not None)
     if fig is None:
         fig = _figure(figsize=(4.2 * n_panels, 4.2), layout="constrained")
