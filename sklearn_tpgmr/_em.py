@@ -7,6 +7,7 @@ two functions, the driver owns the loop, PbDlib's stopping rule, the progress pr
 ``BaseMixture.fit_predict`` does for its mixtures through ``_e_step`` / ``_m_step``).
 """
 
+import time
 import warnings
 
 import numpy as np
@@ -52,7 +53,8 @@ def run_em(params, e_step, m_step, *, tol, max_iter, repair=None, verbose=0, nam
         ``repair(params, n_iter) -> (params, changed)`` after every M-step (re-seeding degenerate
         components, say); the first comparison after a change spans it and is no test.
     verbose : int, default=0
-        Print the average log-likelihood of every iteration when positive.
+        Print the average log-likelihood of every iteration when positive, and the seconds each
+        iteration took when 2 or more.
     name : str, default="EM"
         What the printout and the warning call the loop.
     stacklevel : int
@@ -70,11 +72,13 @@ def run_em(params, e_step, m_step, *, tol, max_iter, repair=None, verbose=0, nam
     converged = False
     after = 0  # the first iteration whose comparison is a test
     for n_iter in range(1, max_iter + 1):
+        start = time.perf_counter()
         log_norm, resp = e_step(params)
         params = m_step(resp)
         lower_bounds.append(float(log_norm.sum()) / log_norm.shape[0])  # np.mean's own sum
         if verbose:
-            print(f"{name} iteration {n_iter}: average log-likelihood {lower_bounds[-1]:.6f}")
+            took = f" ({time.perf_counter() - start:.3g} s)" if verbose >= 2 else ""
+            print(f"{name} iteration {n_iter}: average log-likelihood {lower_bounds[-1]:.6f}{took}")
         if repair is not None:
             params, changed = repair(params, n_iter)
             if changed:

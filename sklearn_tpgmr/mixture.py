@@ -355,7 +355,16 @@ def _repair(data, weights, means, covariances, n_iter, reseeds, spent):
 
 
 def fit_tpgmm(
-    data, *, n_components, init_params, reg_covar, tol, max_iter, random_state, verbose=0
+    data,
+    *,
+    n_components,
+    init_params,
+    reg_covar,
+    tol,
+    max_iter,
+    random_state,
+    verbose=0,
+    name="EM",
 ):
     """EM for a TP-GMM on local data ``(N, P, D)``; returns a dict of fitted arrays.
 
@@ -363,6 +372,7 @@ def fit_tpgmm(
     :func:`regularization_scale`). A component that empties or collapses is re-seeded (once)
     at the points the model explains worst, with a :class:`~sklearn.exceptions.ConvergenceWarning`;
     one left with fewer than ``D + 1`` points' worth of data is kept, regularised, with a warning.
+    ``name`` is what the ``verbose`` printout and the warnings call the loop.
     """
     N, P, D = data.shape
     check_n_components(n_components, N)
@@ -398,6 +408,7 @@ def fit_tpgmm(
         max_iter=max_iter,
         repair=repair,
         verbose=verbose,
+        name=name,
         stacklevel=5,  # fit_tpgmm <- _fit_mixture <- fit <- _fit_context <- caller
     )
     if reseeds:

@@ -82,33 +82,98 @@ def task_parameter_vector(frames, task_parameters="position_orientation"):
 
 def _centres(coef, omega):
     """``Z_i Ω`` for every task-parameter vector: (..., K, D) from (K, D, L) and (..., L)."""
-    return np.einsum("kdl,...l->...kd", coef, omega)
+    K, D, L = coef.shape
+    flat = omega.reshape(-1, L) @ coef.reshape(K * D, L).T  # one matrix product
+    return flat.reshape(omega.shape[:-1] + (K, D))
 
 
-def _estimate_log_prob(xi, omega, weights, coef, covariances):
+class _Situations:
+    """The points' task parameters, stored once per situation rather than once per point.
+
+    Points come demonstration by demonstration, step by step; a situation is one ``Ω``: one per
+    demonstration when its frames are fixed (``group`` = its steps), one per step when they move
+    (``group`` = 1). Point ``n`` is in situation ``n // group``.
+    """
+
+    def __init__(self, omega, group):
+        self.omega = omega  # (M, L)
+        self.group = group
+        # Gram matrix of the situations, for the ridge regression's dual form (see _ridge).
+        self.gram = omega @ omega.T if omega.shape[0] <= omega.shape[1] else None
+
+    def per_point(self, per_situation):
+        """``(M, ...)`` repeated to ``(N, ...)``."""
+        if self.group == 1:
+            return per_situation
+        return np.repeat(per_situation, self.group, axis=0)
+
+    def sums(self, resp, xi):
+        """``Σ_{n in m} γ_nk`` (M, K) and ``Σ_{n in m} γ_nk ξ_n`` (M, K, D) per situation."""
+        M, g = self.omega.shape[0], self.group
+        r = resp.reshape(M, g, -1)
+        return r.sum(axis=1), np.matmul(np.swapaxes(r, 1, 2), xi.reshape(M, g, -1))
+
+
+def _pinv_solve(S, B, reg_covar):
+    """``S^+ B`` for ``S`` (K, n, n) = a PSD matrix + ``reg_covar * I``, with the cut-off
+    ``_GRAM_RTOL`` of the eigenvalues relative to the largest.
+
+    When ``reg_covar`` exceeds the cut-off times the trace (which bounds the largest
+    eigenvalue) no eigenvalue is cut and this is a plain solve, the usual case; otherwise an
+    eigendecomposition.
+    """
+    if np.all(reg_covar > _GRAM_RTOL * np.trace(S, axis1=-2, axis2=-1)):
+        return np.linalg.solve(S, B)
+    e, V = np.linalg.eigh(S)
+    keep = e > _GRAM_RTOL * e[..., -1:]
+    inv_e = np.where(keep, 1.0 / np.where(keep, e, 1.0), 0.0)
+    return V @ (inv_e[..., None] * (np.swapaxes(V, -1, -2) @ B))
+
+
+def _estimate_log_prob(xi, situations, weights, coef, covariances):
     """``log π_i + log N(ξ_n | Z_i Ω_n, Σ_i)`` of shape (N, K)."""
-    return np.log(weights) + G.log_pdf(xi[:, None, :], _centres(coef, omega), covariances)
+    centres = situations.per_point(_centres(coef, situations.omega))
+    return np.log(weights) + G.log_pdf(xi[:, None, :], centres, covariances)
 
 
-def _m_step(xi, omega, resp, reg_covar):
+def _m_step(xi, situations, resp, reg_covar):
     """Priors, centre coefficients ``Z_i`` and shared covariances from responsibilities (N, K).
 
     ``Z_i = [Σ_n γ_ni ξ_n Ω_nᵀ] (Σ_n γ_ni Ω_n Ω_nᵀ + λI)^+`` (a ridge regression of the points on
     their task parameters) and ``Σ_i`` the weighted scatter about ``Z_i Ω_n`` plus ``λI``.
     """
     N, D = xi.shape
-    L = omega.shape[1]
     nk = resp.sum(axis=0) + 10 * np.finfo(float).eps
-    cross = np.einsum("nk,nd,nl->kdl", resp, xi, omega)
-    gram = np.einsum("nk,nl,nm->klm", resp, omega, omega) + reg_covar * np.eye(L)
-    # With few situations the Gram matrix is rank-deficient (a fixed frame repeats the constant
-    # column). A pseudo-inverse, as in PbDlib, also covers reg_covar = 0; its cut-off sits well
-    # above round-off so that directions no demonstration spans get no (noisy) coefficient.
-    coef = cross @ np.linalg.pinv(G.symmetrize(gram), rcond=_GRAM_RTOL, hermitian=True)
-    diff = xi[:, None, :] - _centres(coef, omega)  # (N, K, D)
-    covariances = np.einsum("nk,nki,nkj->kij", resp, diff, diff) / nk[:, None, None]
-    covariances = G.symmetrize(covariances) + reg_covar * np.eye(D)
+    w, c = situations.sums(resp, xi)  # (M, K), (M, K, D)
+    coef = _ridge(situations, w.T, np.swapaxes(c, 0, 1), reg_covar)
+    diff = xi[:, None, :] - situations.per_point(_centres(coef, situations.omega))  # (N, K, D)
+    weighted = diff * resp[:, :, None]
+    covariances = np.matmul(weighted.transpose(1, 2, 0), diff.transpose(1, 0, 2))
+    covariances = G.symmetrize(covariances / nk[:, None, None]) + reg_covar * np.eye(D)
     return nk / N, coef, covariances
+
+
+def _ridge(situations, w, c, reg_covar):
+    """``Z_k = C_kᵀ Ω (Ωᵀ W_k Ω + λI)^+`` for every component: (K, D, L).
+
+    ``w`` (K, M) are the situations' weights and ``c`` (K, M, D) their weighted sums of points.
+    With fewer situations than task parameters (the usual case) the same solution comes from
+    the M x M dual, ``Z_k = B_kᵀ (A_k A_kᵀ + λI)^+ A_k`` with ``A_k = W_k^½ Ω`` and
+    ``B_k = W_k^-½ C_k`` (the push-through identity, which also holds for the pseudo-inverse at
+    λ = 0): a system the size of the number of demonstrations, not of Ω.
+    """
+    omega = situations.omega
+    M, L = omega.shape
+    if situations.gram is not None:
+        root = np.sqrt(w)  # (K, M)
+        S = root[:, :, None] * situations.gram * root[:, None, :] + reg_covar * np.eye(M)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            B = np.where(root[..., None] > 0, c / root[..., None], 0.0)
+        X = _pinv_solve(G.symmetrize(S), B, reg_covar)  # (K, M, D)
+        return np.swapaxes(X * root[..., None], 1, 2) @ omega
+    gram = np.matmul(np.swapaxes(omega * w[:, :, None], 1, 2), omega) + reg_covar * np.eye(L)
+    cross = np.swapaxes(c, 1, 2) @ omega  # (K, D, L)
+    return np.swapaxes(_pinv_solve(G.symmetrize(gram), np.swapaxes(cross, 1, 2), reg_covar), 1, 2)
 
 
 def _init_from_gmm(xi, n_params, estimator):
@@ -128,23 +193,25 @@ def _init_from_gmm(xi, n_params, estimator):
             tol=estimator.tol,
             max_iter=estimator.max_iter,
             random_state=estimator.random_state,
+            verbose=estimator.verbose,
+            name="PGMM initial GMM EM",
         )
     coef = np.zeros((estimator.n_components, xi.shape[1], n_params))
     coef[:, :, -1] = gmm["means"][:, 0]
     return gmm["weights"], coef, gmm["covariances"][:, 0]
 
 
-def _fit_pgmm(xi, omega, estimator):
+def _fit_pgmm(xi, situations, estimator):
     """EM of the parametric GMM (the package's one EM loop); returns a dict of fitted values."""
-    weights, coef, covariances = _init_from_gmm(xi, omega.shape[1], estimator)
+    weights, coef, covariances = _init_from_gmm(xi, situations.omega.shape[1], estimator)
 
     def e_step(params):
-        log_prob = _estimate_log_prob(xi, omega, *params)
+        log_prob = _estimate_log_prob(xi, situations, *params)
         log_norm = logsumexp(log_prob, axis=1)
         return log_norm, np.exp(log_prob - log_norm[:, None])
 
     def m_step(resp):
-        return _m_step(xi, omega, resp, estimator.reg_covar)
+        return _m_step(xi, situations, resp, estimator.reg_covar)
 
     (weights, coef, covariances), diagnostics = run_em(
         (weights, coef, covariances),
@@ -192,7 +259,8 @@ class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, BaseEstimator):
     random_state : int, RandomState instance or None, default=None
         Seeds ``"kmeans"`` and ``"random"`` initialisation.
     verbose : int, default=0
-        Print the log-likelihood at every PGMM EM iteration when positive.
+        Print the log-likelihood at every EM iteration (of the initial GMM, then of the PGMM)
+        when positive, with the time each took when 2 or more.
     batch_size : int or "auto", default="auto"
         Queries reproduced together by ``predict``; ``"auto"`` keeps the temporary arrays of a
         chunk to a few megabytes, so that memory grows with the output only. Results do not
@@ -236,7 +304,11 @@ class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, BaseEstimator):
     EM: the E-step is that of a GMM whose centres differ per situation (in log space); the
     M-step sets ``Z_i = [Σ_n γ_ni ξ_n Ω_nᵀ] (Σ_n γ_ni Ω_n Ω_nᵀ + λI)^+`` and ``Σ_i`` to the
     weighted scatter about ``Z_i Ω_n`` plus ``λI``. Frames that move during a demonstration give
-    one ``Ω`` per step, and the same formulas hold point by point.
+    one ``Ω`` per step, and the same formulas hold point by point. The sums run once per
+    situation (a demonstration's fixed frames), not per point, and with fewer situations than
+    task parameters the ridge regression is solved in its dual form, a system the size of the
+    number of demonstrations: the cost of an iteration barely grows with the number of frames
+    or the dimension (8 frames in 10-D, 881 task parameters: tens of milliseconds).
 
     With fewer demonstrations than task parameters (the usual case) ``Z_i`` is the ridge
     (nearly minimum-norm) solution, and parameters that do not vary across the demonstrations,
@@ -345,11 +417,9 @@ class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, BaseEstimator):
         times = resolve_times(self.times, n_steps)
         t = np.broadcast_to(times[None, :, None], (n_demos, n_steps, 1))
         xi = np.concatenate([t, X], axis=-1).reshape(n_demos * n_steps, d + 1)
-        omega = self._omega(frames)
-        omega = np.broadcast_to(omega, (n_demos, n_steps, omega.shape[-1])).reshape(
-            n_demos * n_steps, -1
-        )
-        fitted = _fit_pgmm(xi, omega, self)
+        omega = self._omega(frames)  # (n_demos, 1 or n_steps, L)
+        situations = _Situations(omega.reshape(-1, omega.shape[-1]), n_steps // omega.shape[1])
+        fitted = _fit_pgmm(xi, situations, self)
         for key, value in fitted.items():
             setattr(self, key + "_", value)
         self.times_ = times

@@ -1,6 +1,7 @@
 """MPGMM: EM of the parametric GMM, recovery of linear centres, Data02, model selection, input."""
 
 import pickle
+import re
 import warnings
 from pathlib import Path
 
@@ -269,8 +270,21 @@ def test_fit_does_not_touch_parameters_and_predict_not_state(linear):
 
 def test_verbose_prints_progress(linear, capsys):
     X, frames, times = linear
-    MPGMM(times=times, verbose=1).fit(X, frames)
-    assert "PGMM EM iteration 1: average log-likelihood" in capsys.readouterr().out
+    model = MPGMM(times=times, verbose=1).fit(X, frames)
+    out = capsys.readouterr().out.splitlines()
+    # The initial GMM's EM first (it has no progress of its own otherwise), then the PGMM's:
+    # one line per iteration, the last one the fitted lower bound.
+    init = [line for line in out if line.startswith("PGMM initial GMM EM iteration ")]
+    pgmm = [line for line in out if line.startswith("PGMM EM iteration ")]
+    assert init and len(init) + len(pgmm) == len(out)
+    assert out.index(init[-1]) < out.index(pgmm[0])
+    assert len(pgmm) == model.n_iter_
+    assert pgmm[-1] == (
+        f"PGMM EM iteration {model.n_iter_}: average log-likelihood {model.lower_bound_:.6f}"
+    )
+    MPGMM(times=times, verbose=2, max_iter=6, tol=1e-300).fit(X, frames)
+    timed = capsys.readouterr().out.splitlines()
+    assert len(timed) >= 12 and all(re.search(r"\(\d[^)]* s\)$", line) for line in timed)
 
 
 # -- bad input --------------------------------------------------------------------------------
@@ -328,3 +342,44 @@ def test_bad_predict_and_score_input(linear):
         model.score(X[:, :45], frames)
     with pytest.raises(ValueError, match="frames has 4 entries along axis 0, but X has 5"):
         model.score(X, frames[:4])
+
+
+# -- the M-step against its formula written out ----------------------------------------------
+def _m_step_written_out(xi, omega, resp, reg_covar):
+    """The textbook M-step over every point: ``Z_k = cross_k (Gram_k + λI)^+`` (L x L)."""
+    L, D = omega.shape[1], xi.shape[1]
+    nk = resp.sum(axis=0) + 10 * np.finfo(float).eps
+    cross = np.einsum("nk,nd,nl->kdl", resp, xi, omega)
+    gram = np.einsum("nk,nl,nm->klm", resp, omega, omega) + reg_covar * np.eye(L)
+    coef = cross @ np.linalg.pinv(gram, rcond=1e-12, hermitian=True)
+    diff = xi[:, None, :] - np.einsum("kdl,nl->nkd", coef, omega)
+    cov = np.einsum("nk,nki,nkj->kij", resp, diff, diff) / nk[:, None, None]
+    return nk / xi.shape[0], coef, cov + reg_covar * np.eye(D)
+
+
+@pytest.mark.parametrize("moving", [False, True])
+@pytest.mark.parametrize("reg_covar", [1e-4, 0.0])
+def test_m_step_matches_the_pseudo_inverse_formula(moving, reg_covar):
+    from sklearn_tpgmr.pgmm import _m_step, _Situations
+
+    rng = np.random.default_rng(1)
+    n, T, d, P = 4, 6, 2, 3
+    shape = (n, T, P) if moving else (n, P)
+    A = planar_rotation(rng.uniform(-3, 3, shape)) * rng.uniform(0.5, 2, shape + (1, 1))
+    frames = from_affine(A, rng.uniform(-1, 1, shape + (d,)))
+    if not moving:
+        frames[:, 0] = frames[0, 0]  # a fixed frame: the Gram matrix is rank-deficient
+    omega = task_parameter_vector(frames if moving else frames[:, None])  # (n, S, L)
+    xi = rng.standard_normal((n * T, d + 1))
+    resp = rng.dirichlet(np.ones(3), size=n * T)
+    resp[: T // 2, 1] = 0.0  # a situation a component does not see at all
+    resp /= resp.sum(axis=1, keepdims=True)
+    flat = omega.reshape(-1, omega.shape[-1])
+    situations = _Situations(flat, T // omega.shape[1])
+    # Fewer situations than task parameters takes the dual, more the primal form.
+    assert (situations.gram is None) == moving
+    got = _m_step(xi, situations, resp, reg_covar)
+    want = _m_step_written_out(xi, np.repeat(flat, T // omega.shape[1], axis=0), resp, reg_covar)
+    # Round-off times the ridge's condition number (~1e5 here with reg_covar = 1e-4).
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(g, w, rtol=0, atol=1e-10 * max(1.0, np.abs(w).max()))

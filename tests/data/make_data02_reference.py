@@ -1,8 +1,10 @@
 """Write ``data02_reference.npz``: the package's outputs on PbDlib's Data02, frozen.
 
 Made ONCE with the code of commit 4b801e1 (before the EM driver was shared and the hot paths of
-issue 19 were rewritten): ``PYTHONPATH=<that checkout> python tests/data/make_data02_reference.py``.
-``tests/test_data02_reference.py`` checks that today's code gives the same numbers to 1e-12.
+issue 19 were rewritten): ``git archive 4b801e1 sklearn_tpgmr | tar -x -C /tmp/old`` then
+``PYTHONPATH=/tmp/old python tests/data/make_data02_reference.py``.
+``tests/test_data02_reference.py`` checks that today's code gives the same numbers to 1e-12
+(MPGMM: to twice its own round-off spread, see :func:`spreads`).
 Rerunning this script with newer code would only freeze the newer code: do not, unless a change
 of results is intended and documented.
 """
@@ -44,8 +46,13 @@ def small_mpgmm_case():
     return X, frames
 
 
-def compute(path=DATA02):
-    """Every frozen output, by name, from the code imported now."""
+def compute(path=DATA02, order=None):
+    """Every frozen output, by name, from the code imported now.
+
+    ``order`` (a callable permuting indices) reorders the demonstrations MPGMM is fitted on:
+    the same fit, summed in another order (see :func:`main`).
+    """
+    order = order or (lambda idx: idx)
     data = load_pbdlib(path)
     X, F = data.X, data.frames
     Q = queries(F)
@@ -70,7 +77,8 @@ def compute(path=DATA02):
             for key in ("weights_", "means_", "covariances_", "lower_bounds_"):
                 out[f"tpgmm_{init}_{key}"] = getattr(g, key)
         for tp in ("position_orientation", "position"):
-            p = MPGMM(times=TIMES, task_parameters=tp).fit(X, F)
+            idx = order(np.arange(X.shape[0]))
+            p = MPGMM(times=TIMES, task_parameters=tp).fit(X[idx], F[idx])
             for key in ("weights_", "centers_coef_", "covariances_", "lower_bounds_"):
                 out[f"mpgmm_{tp}_{key}"] = getattr(p, key)
             out[f"mpgmm_{tp}_mean"], out[f"mpgmm_{tp}_cov"] = p.predict(Q, return_cov=True)
@@ -78,10 +86,14 @@ def compute(path=DATA02):
         for name, cls in (("tpgmr", TPGMR), ("alpha", AlphaTPGMR), ("mpgmm", MPGMM)):
             loo = []
             for i in range(X.shape[0]):
-                keep = np.arange(X.shape[0]) != i
+                keep = np.flatnonzero(np.arange(X.shape[0]) != i)
+                if cls is MPGMM:
+                    keep = order(keep)
                 loo.append(cls(times=TIMES).fit(X[keep], F[keep]).predict(F[i : i + 1])[0])
             out[f"loo_{name}"] = np.stack(loo)
         Xs, Fs = small_mpgmm_case()
+        idx = order(np.arange(Xs.shape[0]))
+        Xs, Fs = Xs[idx], Fs[idx]
         # tol < 0 (refused by parameter validation, skipped here) runs exactly max_iter steps
         with sklearn.config_context(skip_parameter_validation=True):
             p = MPGMM(n_components=3, max_iter=30, tol=-1e300).fit(Xs, Fs)
@@ -90,8 +102,28 @@ def compute(path=DATA02):
     return out
 
 
+def spreads(out):
+    """MPGMM's own round-off: how far its outputs move when the demonstrations are reordered.
+
+    Its ridge regression (condition number ~ ||Gram|| / reg_covar) amplifies round-off, and EM
+    carries it over ~100 iterations, so that reordering the same sums moves its outputs by up to
+    ~1e-8 (relative to each array's scale); the test holds MPGMM to twice the largest spread of
+    two reorderings (reversed, rotated by one) of the code that wrote the file.
+    """
+    moved = [compute(order=lambda i: i[::-1]), compute(order=lambda i: np.roll(i, 1))]
+    result = {}
+    for key in out:
+        if "mpgmm" in key:
+            scale = max(1.0, float(np.abs(out[key]).max()))
+            result["spread_" + key] = np.asarray(
+                max(float(np.abs(m[key] - out[key]).max()) for m in moved) / scale
+            )
+    return result
+
+
 def main():
     out = compute()
+    out.update(spreads(out))
     np.savez_compressed(HERE / "data02_reference.npz", **out)
     print(f"wrote {len(out)} arrays")
 
