@@ -196,14 +196,15 @@ class PGMMCriteriaMixin(_InformationCriteriaMixin):
         return (K - 1) + K * D * L + K * D * (D + 1) // 2
 
     def _log_likelihood(self, X, frames):
-        from .pgmm import _estimate_log_prob  # pgmm.py uses this mixin
+        from .pgmm import _estimate_log_prob, _Situations  # pgmm.py uses this mixin
 
         X, frames = self._checked(X, frames)
         n, T, d = X.shape
         t = np.broadcast_to(self.times_[None, :, None], (n, T, 1))
         xi = np.concatenate([t, X], axis=-1).reshape(n * T, d + 1)
-        omega = np.broadcast_to(self._omega(frames), (n, T, self.centers_coef_.shape[-1]))
+        omega = self._omega(frames)  # (n, 1 or T, L)
+        situations = _Situations(omega.reshape(-1, omega.shape[-1]), T // omega.shape[1])
         log_prob = _estimate_log_prob(
-            xi, omega.reshape(n * T, -1), self.weights_, self.centers_coef_, self.covariances_
+            xi, situations, self.weights_, self.centers_coef_, self.covariances_
         )
         return float(logsumexp(log_prob, axis=1).sum()), n * T

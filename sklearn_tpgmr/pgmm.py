@@ -6,6 +6,7 @@ covariances being shared across situations (PbDlib ``EM_stdPGMM.m``, after Wilso
 1999). A trajectory for new frames is obtained by GMR on time with the centres ``Z_i Ω*``.
 """
 
+import functools
 import warnings
 
 import numpy as np
@@ -98,8 +99,12 @@ class _Situations:
     def __init__(self, omega, group):
         self.omega = omega  # (M, L)
         self.group = group
-        # Gram matrix of the situations, for the ridge regression's dual form (see _ridge).
-        self.gram = omega @ omega.T if omega.shape[0] <= omega.shape[1] else None
+
+    @functools.cached_property
+    def gram(self):
+        """``Ω Ωᵀ`` (M, M) for the ridge regression's dual form, or None (see :func:`_ridge`)."""
+        omega = self.omega
+        return omega @ omega.T if omega.shape[0] <= omega.shape[1] else None
 
     def per_point(self, per_situation):
         """``(M, ...)`` repeated to ``(N, ...)``."""
