@@ -334,6 +334,10 @@ def test_bad_references_are_named():
         tracker.plan(np.where(mean > 0.1, np.nan, mean), cov, times)
 
 
+def test_repr_names_the_parameters():
+    assert repr(LQTracker(order=3)) == "LQTracker(order=3, control_weight=0.01, method='riccati')"
+
+
 def test_inputs_are_not_modified():
     rng = np.random.default_rng(4)
     mean, cov, times = random_reference(rng)

@@ -164,8 +164,8 @@ class LQTracker:
         Integrators per dimension: 1 (state position, command velocity), 2 (position and
         velocity, command acceleration), 3 (up to acceleration, command jerk).
     control_weight : float or array-like of shape (n_dims,), default=1e-2
-        ``R``, the weight of the squared commands (per dimension if an array) against the
-        tracking terms, which are squared Mahalanobis distances under the reproduction's
+        ``R``, the weight of the squared commands (per dimension of the plan if an array: for a
+        pose with ``q0``, the tangent dimensions in the plan's order) against the tracking terms, which are squared Mahalanobis distances under the reproduction's
         covariances. In units of 1 / command²: smaller values track more tightly. 1e-2 suits
         reproductions in metres or PbDlib units over a few seconds (``order=2``).
     method : {"riccati", "batch"}, default="riccati"
@@ -208,6 +208,12 @@ class LQTracker:
         self.order = order
         self.control_weight = control_weight
         self.method = method
+
+    def __repr__(self):
+        params = ", ".join(
+            f"{k}={getattr(self, k)!r}" for k in ("order", "control_weight", "method")
+        )
+        return f"{type(self).__name__}({params})"
 
     def _check_params(self, n_dims):
         order = _check_order(self.order)
