@@ -165,8 +165,9 @@ class LQTracker:
         velocity, command acceleration), 3 (up to acceleration, command jerk).
     control_weight : float or array-like of shape (n_dims,), default=1e-2
         ``R``, the weight of the squared commands (per dimension of the plan if an array: for a
-        pose with ``q0``, the tangent dimensions in the plan's order) against the tracking terms, which are squared Mahalanobis distances under the reproduction's
-        covariances. In units of 1 / command²: smaller values track more tightly. 1e-2 suits
+        pose with ``q0``, the tangent dimensions in the plan's order) against the tracking
+        terms, which are squared Mahalanobis distances under the reproduction's covariances.
+        In units of 1 / command²: smaller values track more tightly. 1e-2 suits
         reproductions in metres or PbDlib units over a few seconds (``order=2``).
     method : {"riccati", "batch"}, default="riccati"
         How the plan is solved. ``"riccati"``: the backward recursion, O(n_steps) per query, for
