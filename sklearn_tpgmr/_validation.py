@@ -5,6 +5,7 @@ message naming the argument, what was expected and what was found.
 """
 
 import numbers
+import warnings
 
 import numpy as np
 from scipy.sparse import issparse
@@ -320,3 +321,49 @@ def check_positive_int(value, name, *, minimum=1):
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
         raise ValueError(f"{name} must be an int >= {minimum}; found {value!r}.")
     return int(value)
+
+
+_UNIT_FACTORS = (1e-3, 1e-2, 1e-1, 10.0, 100.0, 1000.0)
+
+
+def _nearest_distance(origins, points):
+    """Median over the origins of the distance to the nearest point."""
+    d = np.linalg.norm(origins[:, None, :] - points[None, :, :], axis=-1)
+    return float(np.median(d.min(axis=1)))
+
+
+def warn_frame_units(X, frames):
+    """Warn when the frame origins look like another unit than the demonstrations.
+
+    Task frames sit on the objects the demonstrations move to or from, so their origins lie
+    near some demonstrated points. When they lie far from all of them but a power of ten
+    (10 ... 1000 either way) would put them among them — metres against centimetres, say —
+    frames and demonstrations are in different units and the model learns nonsense without
+    an error. Only the coordinates some frame offsets are compared.
+    """
+    b = frames[..., :-1, -1]
+    active = np.any(b != 0, axis=tuple(range(b.ndim - 1)))
+    if not active.any():
+        return
+    rng = np.random.default_rng(0)  # a fixed subsample: the check is deterministic
+    origins = b[..., active].reshape(-1, int(active.sum()))
+    points = X[..., active].reshape(-1, int(active.sum()))
+    origins = origins[rng.permutation(len(origins))[:500]]
+    points = points[rng.permutation(len(points))[:2000]]
+    extent = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+    as_given = _nearest_distance(origins, points)
+    if as_given <= 0.5 * extent:
+        return
+    scaled = {s: _nearest_distance(s * origins, points) for s in _UNIT_FACTORS}
+    factor = min(scaled, key=scaled.get)
+    if scaled[factor] < 0.1 * as_given:
+        ratio = f"{1 / factor:g} times larger" if factor < 1 else f"{factor:g} times smaller"
+        warnings.warn(
+            f"the frame origins look {ratio} than the demonstrations' positions (median "
+            f"distance from an origin to the nearest demonstrated point: {as_given:.3g}; "
+            f"{scaled[factor]:.3g} with the origins times {factor:g}): are frames and "
+            "demonstrations in the same unit? (With the Sawyer adapter, build frames with "
+            "frames_for or frames_from_pose, which apply its position_scale.)",
+            UserWarning,
+            stacklevel=4,
+        )

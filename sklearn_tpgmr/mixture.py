@@ -32,6 +32,7 @@ from ._validation import (
     check_frames,
     check_n_components,
     check_times,
+    warn_frame_units,
 )
 from .frames import to_local
 
@@ -462,6 +463,7 @@ class TPGMMFitMixin:
         """
         n_demos, n_steps, d = X.shape
         frames = check_frames(frames, n_demos=n_demos, n_steps=n_steps, n_features=d)
+        warn_frame_units(X, frames)
         times = resolve_times(self.times, n_steps)
         data = local_data(X, frames, times)
         reg_covar = self.reg_covar * regularization_scale(data, self.reg_covar_scale)

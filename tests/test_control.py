@@ -400,8 +400,8 @@ def test_a_plan_replays_through_the_sawyer_adapter_with_velocities(tmp_path):
     files = sorted(tmp_path.glob("*.csv"))
     assert files[0].read_text().splitlines()[0] == "time,x,y,z,qx,qy,qz,qw,hand,vx,vy,vz"
     written = np.loadtxt(files[1], delimiter=",", skiprows=1)
-    assert_array_equal(written, poses[1])
-    assert_array_equal(read_recording(files[1]), poses[1, :, :9])  # readers skip the velocities
+    assert_allclose(written, poses[1], rtol=0, atol=5e-7)  # the replay file's fixed precisions
+    assert_allclose(read_recording(files[1]), poses[1, :, :9], rtol=0, atol=5e-7)
     assert_allclose(poses[..., 1:4], plan.positions[..., :3] / 100.0, rtol=1e-12)
     # Constant acceleration over each step: the mean velocity of a step is its end points' mean.
     dt = np.diff(poses[0, :, 0])

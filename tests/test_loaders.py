@@ -213,13 +213,16 @@ def _broken_csvs(tmp_path):
         files[name] = (path, match)
     binary = {
         "png": b"\x89PNG\r\n\x1a\n" + bytes(range(256)) * 4,
-        "latin-1": (PLAIN_HEADER + "0.0,1,2,3,0,0,0,1,é\n").encode("latin-1"),
         "gzip": b"\x1f\x8b\x08\x00" + bytes(200),
     }
     for name, content in binary.items():
         path = tmp_path / f"{name}.csv"
         path.write_bytes(content)
         files[name] = (path, "not a text CSV file: byte 0x")
+    # Latin-1 text is text (issue 20): the reader names the value it cannot read, not "binary".
+    path = tmp_path / "latin-1.csv"
+    path.write_bytes((PLAIN_HEADER + "0.0,1,2,3,0,0,0,1,é\n").encode("latin-1"))
+    files["latin-1"] = (path, "line 2, column 'hand': 'é' is not a number")
     return files
 
 

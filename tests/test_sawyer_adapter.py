@@ -107,8 +107,9 @@ def _write_hand_csv(path, rec):
     return path
 
 
-def _write_bag(path, rec, *, ros1, valid=None, hand_topic="/hand"):
-    """A ROS 1 bag or ROS 2 bag (directory) of EndpointState messages and a Float64 hand topic."""
+def _write_bag(path, rec, *, ros1, valid=None, hand_topic="/hand", mcap=False, hand_bool=False):
+    """A ROS 1 bag or ROS 2 bag (directory; sqlite3 or mcap storage) of EndpointState messages
+    and a Float64 (or Bool) hand topic."""
     pytest.importorskip("rosbags")
     from rosbags.rosbag1 import Writer as Writer1
     from rosbags.rosbag2 import Writer as Writer2
@@ -122,16 +123,20 @@ def _write_bag(path, rec, *, ros1, valid=None, hand_topic="/hand"):
     serialize = store.serialize_ros1 if ros1 else store.serialize_cdr
     stamps = _stamps_ns(rec)
     valid = np.ones(len(rec), bool) if valid is None else valid
-    writer = Writer1(path) if ros1 else Writer2(path, version=9)
+    if ros1:
+        writer = Writer1(path)
+    else:
+        from rosbags.rosbag2 import StoragePlugin
+
+        plugin = StoragePlugin.MCAP if mcap else StoragePlugin.SQLITE3
+        writer = Writer2(path, version=9, storage_plugin=plugin)
+    hand_type = "std_msgs/msg/Bool" if hand_bool else "std_msgs/msg/Float64"
     with writer:
         conn = writer.add_connection(ENDPOINT_TOPIC, ENDPOINT_STATE_TYPE, typestore=store)
-        hconn = writer.add_connection(hand_topic, "std_msgs/msg/Float64", typestore=store)
+        hconn = writer.add_connection(hand_topic, hand_type, typestore=store)
         for s, v in zip(*_hand_events(rec), strict=True):
-            writer.write(
-                hconn,
-                int(s),
-                serialize(ty["std_msgs/msg/Float64"](data=float(v)), "std_msgs/msg/Float64"),
-            )
+            value = bool(v) if hand_bool else float(v)
+            writer.write(hconn, int(s), serialize(ty[hand_type](data=value), hand_type))
         for k, row in enumerate(rec):
             stamp = Time(sec=int(stamps[k] // 10**9), nanosec=int(stamps[k] % 10**9))
             header = (
@@ -219,7 +224,7 @@ def test_inverse_transform_times_and_scale(rec):
     poses = adapter.inverse_transform(states)
     np.testing.assert_allclose(poses[0, :, 0], np.linspace(0, adapter.duration_, 50))
     np.testing.assert_allclose(poses[0, 0, 1:4], rec[0, 1:4], rtol=1e-14)
-    fixed = SawyerTrajectoryAdapter(n_steps=50, duration=4.0).fit([rec])
+    fixed = SawyerTrajectoryAdapter(n_steps=50, duration=4.0, workspace="ignore").fit([rec])
     assert fixed.inverse_transform(states[0])[-1, 0] == 4.0  # a single trajectory works too
 
 
@@ -338,8 +343,12 @@ def test_plain_csv_written_by_inverse_transform_reads_back(tmp_path, rec):
     files = sorted((tmp_path / "replay").glob("*.csv"))
     assert [f.name for f in files] == ["demo_000.csv", "demo_001.csv"]
     assert files[0].read_text().splitlines()[0] == "time,x,y,z,qx,qy,qz,qw,hand"
-    np.testing.assert_array_equal(read_recording(files[1]), poses[1])
-    np.testing.assert_allclose(adapter.transform(files), states, atol=1e-9)
+    # fixed precisions (issue 21): ns and µm, quaternions to 1e-9, the hand to 1e-6
+    back = read_recording(files[1])
+    np.testing.assert_allclose(back[:, :4], poses[1][:, :4], rtol=0, atol=5e-7)
+    np.testing.assert_allclose(back[:, 4:8], poses[1][:, 4:8], rtol=0, atol=5e-10)
+    np.testing.assert_allclose(back[:, 8], poses[1][:, 8], rtol=0, atol=5e-7)
+    np.testing.assert_allclose(adapter.transform(files), states, atol=2e-6)
     adapter.inverse_transform(states, path=[tmp_path / "a.csv", tmp_path / "b.csv"])
     assert (tmp_path / "b.csv").is_file()
     with pytest.raises(ValueError, match="3 files for 2 trajectories"):

@@ -9,7 +9,7 @@ PLAIN_COLUMNS = ("time", "x", "y", "z", "qx", "qy", "qz", "qw", "hand")
 class Raw:
     """One recording as read: times (raw units), poses ``(n, 7)``, hand ``(n,)``, valid flags."""
 
-    def __init__(self, source, t, per_second, pose, hand, valid, rows, row_word):
+    def __init__(self, source, t, per_second, pose, hand, valid, rows, row_word, time_name="time"):
         self.source = source  # a name for messages: the file, or "recording 3"
         self.t = t  # int64 (nanoseconds) or float, in units of 1 / per_second seconds
         self.per_second = per_second
@@ -18,6 +18,7 @@ class Raw:
         self.valid = valid
         self.rows = rows  # line numbers (files) or row indices (arrays), for messages
         self.row_word = row_word
+        self.time_name = time_name  # the time column, for messages about time units
 
 
 def fail(source, problem):

@@ -8,63 +8,77 @@ generated state trajectories back into poses a robot can replay.
 """
 
 import numbers
-from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
+from sklearn.utils import Bunch
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from ..frames import from_pose
 from ..metrics import critical_points
 from ..preprocessing import interpolate_rows
+from . import _replay
+from ._align import dtw_grids, medoid, moving_span
 from ._bags import ENDPOINT_TOPIC
 from ._raw import is_path
-from .recordings import load_recording, write_recording
+from .recordings import read_many
 from .rotations import continuous_rotvec, quaternions_from_rotvec
-
-# Headers of the optional velocity columns of a replay file, after the nine pose columns.
-_VELOCITY_COLUMNS = ("vx", "vy", "vz")
 
 __all__ = ["SawyerTrajectoryAdapter"]
 
 
-class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
+# auto_wrap_output_keys=None: scikit-learn's DataFrame output cannot hold 3-D states (set_output).
+class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None):
     """Sawyer end-effector recordings <-> fixed-length state trajectories.
 
-    ``transform`` reads each recording (file, bag or array; see
+    ``transform`` reads each recording (file, bag, DataFrame or array; see
     :func:`~sklearn_tpgmr.adapters.read_recording`), drops the rows with ``valid == false``,
-    normalises its time to ``[0, 1]`` and resamples it at ``n_steps`` equally spaced instants:
-    positions and hand signal by linear interpolation, orientations by spherical linear
-    interpolation (:class:`scipy.spatial.transform.Slerp`). Orientations become rotation vectors
-    kept continuous along each trajectory and across the recordings (see
+    optionally cuts the idle start and end (``trim``), normalises its time to ``[0, 1]`` and
+    resamples it at ``n_steps`` instants — equally spaced, or aligned with a reference
+    demonstration by dynamic time warping (``align="dtw"``): positions and hand signal by linear
+    interpolation, orientations by spherical linear interpolation
+    (:class:`scipy.spatial.transform.Slerp`). Orientations become rotation vectors kept
+    continuous along each trajectory and across the recordings (see
     :func:`~sklearn_tpgmr.adapters.rotations.continuous_rotvec`), which is what the Gaussian models
     need: the paper's state ``[position, axis-angle, hand]`` (Sena et al. 2019, section V-C).
-    ``inverse_transform`` turns states back into poses (positions, quaternions, hand) for replay.
+    ``inverse_transform`` turns states back into poses (positions, quaternions, hand) for replay,
+    with the hand command clipped or thresholded and the positions checked against the
+    demonstrated workspace.
 
     Parameters
     ----------
     n_steps : int, default=200
         Steps per state trajectory.
-    hand : str, default="hand"
-        Name of the hand-signal column in CSV logs (and of the last output feature).
+    hand : str or None, default="hand"
+        Name of the hand-signal column in CSV logs (and of the last output feature); ``None``
+        for recordings without a gripper: the state is ``[x, y, z, rx, ry, rz]``.
     hand_join : {"previous", "linear", "nearest"}, default="previous"
         How a separate hand log (second CSV or bag topic) is sampled at the end-effector's time
         stamps; ``"previous"`` holds the last command, right for an open/close signal.
+    hand_initial : "opposite", "first" or float, default="opposite"
+        The hand before a separate log's first message (see
+        :func:`~sklearn_tpgmr.adapters.read_recording`): by default the opposite of that first
+        change, for gripper topics that publish only on change.
     hand_threshold : float, default=0.5
-        Hand signal above which the hand is closed (for :meth:`critical_points`).
+        Hand signal above which the hand is closed (for :meth:`critical_points` and
+        ``hand_output="threshold"``).
+    hand_output : {"clip", "threshold", "raw"}, default="clip"
+        The hand column of ``inverse_transform``: the regressed signal clipped to the range the
+        demonstrations span, the command (that range's top above ``hand_threshold``, its bottom
+        below), or untouched.
     time_column : str, default="%time"
         Time column of ``rostopic echo -p`` logs (``"%time"`` or ``"field.header.stamp"``,
         both nanoseconds); plain CSVs always use ``time`` (seconds).
     topic : str, default="/robot/limb/right/endpoint_state"
         Bag topic of the ``intera_core_msgs/EndpointState`` messages.
     hand_topic : str, default=None
-        Bag topic of the hand signal (any message with a numeric ``data`` field).
+        Bag topic of the hand signal (any message with a numeric or boolean ``data`` field).
     position_scale : float, default=1.0
         Factor from the recordings' position unit (metres for Sawyer logs) to the state's, e.g.
-        100 for centimetres; frames from :meth:`frames_for` use the same unit, and
-        ``inverse_transform`` divides it out again.
+        100 for centimetres. Every frame builder of the adapter (:meth:`frames_for`,
+        :meth:`frames_from_pose`) uses the same unit, and ``inverse_transform`` divides it out.
     orientation_reference : "mean", array-like of shape (4,) or None, default="mean"
         Orientation (quaternion ``x, y, z, w``) whose rotation vector the first step of every
         trajectory is brought near, so that all demonstrations land on the same side of the π
@@ -73,15 +87,46 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
     duration : float, default=None
         Duration (seconds) given to the poses of ``inverse_transform``; ``None`` uses the
         median duration of the fitted recordings.
+    trim : bool, default=False
+        Cut each recording's stationary start and end: the samples before the end-effector
+        first moves faster than ``trim_speed`` and after it last does (never past a hand
+        change). A wait before moving otherwise stretches that demonstration's normalised time
+        alone and shifts where its grasp falls.
+    trim_speed : float, default=0.01
+        Speed (recording units per second: 1 cm/s for metre logs) above which the arm counts
+        as moving, measured over ``trim_window``.
+    trim_window : float, default=0.2
+        Time window (seconds) over which the speed is measured, averaging out sensor noise.
+    align : {"dtw"} or None, default=None
+        ``"dtw"`` samples each recording at the instants that align its positions with a
+        reference demonstration (the one nearest all others, learnt in ``fit``) by dynamic time
+        warping; the hand signal and orientation follow the same instants.
+    workspace : {"warn", "raise", "ignore"}, default="warn"
+        What ``inverse_transform`` does when a generated position leaves the demonstrated
+        workspace (see :meth:`check_workspace`).
+    workspace_margin : float, default=0.05
+        How far (recording units: 5 cm for metre logs) positions may go beyond the bounding box
+        of the demonstrated positions.
+    table_height : float, default=None
+        Height ``z`` (recording units) of a table plane no position may go below.
 
     Attributes
     ----------
     reference_rotvec_ : ndarray of shape (3,) or None
         Rotation vector of the orientation reference.
     durations_ : ndarray of shape (n_recordings,)
-        Duration in seconds of each fitted recording (first to last valid sample).
+        Duration in seconds of each fitted recording (first to last valid sample, after
+        trimming).
     duration_ : float
         Duration used by ``inverse_transform``.
+    workspace_low_, workspace_high_ : ndarray of shape (3,)
+        Bounding box of the demonstrated positions (recording units).
+    hand_range_ : ndarray of shape (2,) or None
+        Lowest and highest demonstrated hand value.
+    alignment_reference_ : ndarray of shape (n_steps, 3) or None
+        Positions of the reference demonstration of ``align="dtw"``.
+    source_files_ : list of str
+        The fitted recordings' files, which ``inverse_transform`` never overwrites.
 
     See Also
     --------
@@ -107,15 +152,27 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
 
     _parameter_constraints: dict = {
         "n_steps": [Interval(numbers.Integral, 2, None, closed="left")],
-        "hand": [str],
+        "hand": [str, None],
         "hand_join": [StrOptions({"previous", "linear", "nearest"})],
+        "hand_initial": [
+            StrOptions({"opposite", "first"}),
+            Interval(numbers.Real, None, None, closed="neither"),
+        ],
         "hand_threshold": [Interval(numbers.Real, None, None, closed="neither")],
+        "hand_output": [StrOptions({"clip", "threshold", "raw"})],
         "time_column": [str],
         "topic": [str],
         "hand_topic": [str, None],
         "position_scale": [Interval(numbers.Real, 0.0, None, closed="neither")],
         "orientation_reference": [StrOptions({"mean"}), "array-like", None],
         "duration": [Interval(numbers.Real, 0.0, None, closed="neither"), None],
+        "trim": ["boolean"],
+        "trim_speed": [Interval(numbers.Real, 0.0, None, closed="neither")],
+        "trim_window": [Interval(numbers.Real, 0.0, None, closed="neither")],
+        "align": [StrOptions({"dtw"}), None],
+        "workspace": [StrOptions({"warn", "raise", "ignore"})],
+        "workspace_margin": [Interval(numbers.Real, 0.0, None, closed="left")],
+        "table_height": [Interval(numbers.Real, None, None, closed="neither"), None],
     }
 
     def __init__(
@@ -124,97 +181,138 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
         hand="hand",
         *,
         hand_join="previous",
+        hand_initial="opposite",
         hand_threshold=0.5,
+        hand_output="clip",
         time_column="%time",
         topic=ENDPOINT_TOPIC,
         hand_topic=None,
         position_scale=1.0,
         orientation_reference="mean",
         duration=None,
+        trim=False,
+        trim_speed=0.01,
+        trim_window=0.2,
+        align=None,
+        workspace="warn",
+        workspace_margin=0.05,
+        table_height=None,
     ):
         self.n_steps = n_steps
         self.hand = hand
         self.hand_join = hand_join
+        self.hand_initial = hand_initial
         self.hand_threshold = hand_threshold
+        self.hand_output = hand_output
         self.time_column = time_column
         self.topic = topic
         self.hand_topic = hand_topic
         self.position_scale = position_scale
         self.orientation_reference = orientation_reference
         self.duration = duration
+        self.trim = trim
+        self.trim_speed = trim_speed
+        self.trim_window = trim_window
+        self.align = align
+        self.workspace = workspace
+        self.workspace_margin = workspace_margin
+        self.table_height = table_height
 
     # -- reading and resampling --------------------------------------------------------------
-    def _read(self, X):
-        """Validated recordings, one Bunch (time, position, quaternion, hand) each."""
-        if is_path(X) or isinstance(X, dict):
-            raise ValueError(
-                "X must be a sequence of recordings (a list of files, bags, arrays or dicts, or "
-                f"an array of shape (n_recordings, n_samples, 9)); found a single "
-                f"{type(X).__name__}: wrap it in a list."
-            )
-        if isinstance(X, np.ndarray) and X.dtype != object and X.ndim != 3:
-            raise ValueError(
-                "X must be a sequence of recordings or an array of shape (n_recordings, "
-                f"n_samples, 9); found an array of shape {X.shape}."
-                + (" A single recording needs a leading axis: X[None]." if X.ndim == 2 else "")
-            )
-        try:
-            n = len(X)
-        except TypeError:
-            raise TypeError(
-                f"X must be a sequence of recordings; found {type(X).__name__}."
-            ) from None
-        if n == 0:
-            raise ValueError("X must hold at least one recording; found none.")
-        params = self.get_params()
-        return [load_recording(X[m], m, params) for m in range(n)]
+    @property
+    def _n_features(self):
+        return 6 if self.hand is None else 7
 
-    def _resample(self, recordings):
-        """Positions ``(n, T, 3)``, quaternions ``(n, T, 4)`` and hand ``(n, T)`` on the grid."""
-        grid = np.linspace(0.0, 1.0, self.n_steps)
+    def _read(self, X):
+        """Validated recordings, one Bunch (time, position, quaternion, hand) each, trimmed."""
+        recordings = read_many(X, self.get_params())
+        if self.trim:
+            recordings = [self._trimmed(r) for r in recordings]
+        return recordings
+
+    def _trimmed(self, r):
+        start, stop = moving_span(
+            r.time, r.position, r.hand, speed=self.trim_speed, window=self.trim_window
+        )
+        keep = slice(start, stop + 1)
+        hand = None if r.hand is None else r.hand[keep]
+        return Bunch(
+            source=r.source,
+            time=r.time[keep] - r.time[start],
+            position=r.position[keep],
+            quaternion=r.quaternion[keep],
+            hand=hand,
+        )
+
+    def _sample(self, recordings, grids):
+        """Positions ``(n, T, 3)``, quaternions ``(n, T, 4)``, hand ``(n, T)`` at the grids."""
         pos, quat, hand = [], [], []
-        for r in recordings:  # one interpolation per recording
+        for r, grid in zip(recordings, grids, strict=True):  # one interpolation per recording
             u = r.time / r.time[-1]
             pos.append(interpolate_rows(u, r.position, grid))
-            hand.append(interpolate_rows(u, r.hand, grid))
             quat.append(Slerp(u, Rotation.from_quat(r.quaternion))(grid).as_quat())
-        return np.stack(pos), np.stack(quat), np.stack(hand)
+            if r.hand is not None:
+                hand.append(interpolate_rows(u, r.hand, grid))
+        return np.stack(pos), np.stack(quat), (np.stack(hand) if hand else None)
 
-    def _fit(self, recordings):
+    def _resample(self, recordings):
+        uniform = np.linspace(0.0, 1.0, self.n_steps)
+        grids = [uniform] * len(recordings)
+        if getattr(self, "alignment_reference_", None) is not None:
+            pos = self._sample(recordings, grids)[0]
+            grids = list(dtw_grids(self.alignment_reference_, pos)[0])
+        return self._sample(recordings, grids)
+
+    def _fit(self, recordings, X):
         self.durations_ = np.array([r.time[-1] for r in recordings])
         self.duration_ = float(
             np.median(self.durations_) if self.duration is None else self.duration
         )
+        self.reference_rotvec_ = self._reference_rotvec(recordings)
+        positions = np.concatenate([r.position for r in recordings])
+        self.workspace_low_, self.workspace_high_ = positions.min(axis=0), positions.max(axis=0)
+        hands = [r.hand for r in recordings if r.hand is not None]
+        self.hand_range_ = (
+            np.array([min(h.min() for h in hands), max(h.max() for h in hands)]) if hands else None
+        )
+        self.alignment_reference_ = None
+        if self.align == "dtw":
+            uniform = np.linspace(0.0, 1.0, self.n_steps)
+            pos = self._sample(recordings, [uniform] * len(recordings))[0]
+            self.alignment_reference_ = pos[medoid(pos)]
+        self.source_files_ = _files_of(X)
+        return self
+
+    def _reference_rotvec(self, recordings):
         ref = self.orientation_reference
         if ref is None:
-            self.reference_rotvec_ = None
-        elif isinstance(ref, str):  # "mean"
+            return None
+        if isinstance(ref, str):  # "mean"
             quats = np.concatenate([r.quaternion for r in recordings])
-            self.reference_rotvec_ = Rotation.from_quat(quats).mean().as_rotvec()
-        else:
-            q = np.asarray(ref, dtype=float)
-            if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-6:
-                raise ValueError(
-                    "orientation_reference must be 'mean', None or a quaternion (x, y, z, w) of "
-                    f"shape (4,); found {ref!r}."
-                )
-            self.reference_rotvec_ = Rotation.from_quat(q).as_rotvec()
-        return self
+            return Rotation.from_quat(quats).mean().as_rotvec()
+        q = np.asarray(ref, dtype=float)
+        if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-6:
+            raise ValueError(
+                "orientation_reference must be 'mean', None or a quaternion (x, y, z, w) of "
+                f"shape (4,); found {ref!r}."
+            )
+        return Rotation.from_quat(q).as_rotvec()
 
     def _states(self, recordings):
         pos, quat, hand = self._resample(recordings)
         rotvec = continuous_rotvec(quat, self.reference_rotvec_)
-        return np.concatenate([pos * self.position_scale, rotvec, hand[..., None]], axis=-1)
+        parts = [pos * self.position_scale, rotvec] + ([] if hand is None else [hand[..., None]])
+        return np.concatenate(parts, axis=-1)
 
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
-        """Learn the orientation reference and the recordings' durations.
+        """Learn the orientation reference, durations, workspace and hand range.
 
         Parameters
         ----------
         X : sequence of recordings
-            Files (``rostopic echo -p`` CSV, plain CSV, ROS bag), ``(endpoint_csv,
-            hand_csv)`` pairs, arrays ``(n_samples, 9)`` or dicts; or an array
+            Files (``rostopic echo -p`` CSV, plain CSV, ROS bag), pandas DataFrames of a log,
+            ``(endpoint, hand_log)`` pairs, arrays ``(n_samples, 9)`` or dicts; or an array
             ``(n_recordings, n_samples, 9)``.
         y : None
             Ignored.
@@ -223,7 +321,7 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
         -------
         self : SawyerTrajectoryAdapter
         """
-        return self._fit(self._read(X))
+        return self._fit(self._read(X), X)
 
     @_fit_context(prefer_skip_nested_validation=True)
     def fit_transform(self, X, y=None):
@@ -240,7 +338,7 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
         states : ndarray of shape (n_recordings, n_steps, 7)
         """
         recordings = self._read(X)
-        return self._fit(recordings)._states(recordings)
+        return self._fit(recordings, X)._states(recordings)
 
     def transform(self, X):
         """Resample recordings into state trajectories ``[x, y, z, rx, ry, rz, hand]``.
@@ -252,9 +350,9 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
 
         Returns
         -------
-        states : ndarray of shape (n_recordings, n_steps, 7)
+        states : ndarray of shape (n_recordings, n_steps, 7), or (..., 6) when ``hand=None``
             Positions (times ``position_scale``), continuous rotation vectors (radians) and the
-            hand signal at ``n_steps`` equally spaced instants of normalised time.
+            hand signal at ``n_steps`` instants of normalised time.
         """
         check_is_fitted(self)
         return self._states(self._read(X))
@@ -270,7 +368,7 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
 
         Returns
         -------
-        poses : ndarray of shape (n_recordings, n_steps, 9)
+        poses : ndarray of shape (n_recordings, n_steps, 9), or (..., 8) when ``hand=None``
             ``time`` (normalised time times each recording's own duration), positions in the
             recordings' unit, Slerp-interpolated quaternions, hand.
         """
@@ -278,10 +376,42 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
         pos, quat, hand = self._resample(recordings)
         grid = np.linspace(0.0, 1.0, self.n_steps)
         t = grid[None, :] * np.array([r.time[-1] for r in recordings])[:, None]
-        return np.concatenate([t[..., None], pos, quat, hand[..., None]], axis=-1)
+        parts = [t[..., None], pos, quat] + ([] if hand is None else [hand[..., None]])
+        return np.concatenate(parts, axis=-1)
 
-    def inverse_transform(self, X, *, path=None, velocities=None):
-        """Turn state trajectories back into poses, optionally written as plain CSVs.
+    # -- back to poses -----------------------------------------------------------------------
+    def _check_states(self, X):
+        S = np.asarray(X, dtype=float)
+        single = S.ndim == 2
+        S = S[None] if single else S
+        names = "[x, y, z, rx, ry, rz" + ("]" if self.hand is None else ", hand]")
+        if S.ndim != 3 or S.shape[-1] != self._n_features:
+            raise ValueError(
+                f"X must be state trajectories of shape (n_trajectories, n_steps, "
+                f"{self._n_features}) {names}; found shape {np.shape(X)}."
+            )
+        if not np.all(np.isfinite(S)):
+            raise ValueError("X must be finite; found NaN or inf.")
+        return S, single
+
+    def _check_start(self, start, blend_steps, n_steps):
+        start = np.asarray(start, dtype=float).reshape(-1)
+        if start.shape not in ((3,), (7,)) or not np.all(np.isfinite(start)):
+            raise ValueError(
+                "start must be the robot's current pose, a position (3,) or a position and a "
+                f"quaternion x, y, z, w (7,), finite; found {start.shape}."
+            )
+        if start.shape == (7,) and np.linalg.norm(start[3:]) < 1e-6:
+            raise ValueError("start's quaternion must not be zero.")
+        n_blend = max(n_steps // 10, 1) if blend_steps is None else blend_steps
+        if isinstance(n_blend, bool) or not isinstance(n_blend, numbers.Integral) or n_blend < 1:
+            raise ValueError(f"blend_steps must be an int >= 1; found {blend_steps!r}.")
+        return start, int(n_blend)
+
+    def inverse_transform(
+        self, X, *, path=None, velocities=None, start=None, blend_steps=None, overwrite=False
+    ):
+        """Turn state trajectories back into poses, optionally written as replay CSVs.
 
         Parameters
         ----------
@@ -289,43 +419,66 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
             State trajectories, e.g. a model's ``predict`` output.
         path : str, path-like or sequence of them, default=None
             Where to write the poses as plain CSVs (``time,x,y,z,qx,qy,qz,qw,hand``, ready to
-            replay): a directory (files ``demo_000.csv``, ...) or one file name per trajectory.
+            replay, at fixed precisions: ns, µm for metre logs, 1e-9 for quaternions): a
+            directory (files ``demo_000.csv``, ...) or one file name per trajectory.
         velocities : array-like of shape (n_trajectories, n_steps, 3) or (n_steps, 3), default=None
             Linear velocities of the positions, written as three more columns ``vx, vy, vz``: in
             the states' position unit per second of the poses' time
             (``np.linspace(0, duration_, n_steps)``), e.g. the velocities of a
             :class:`~sklearn_tpgmr.control.LQTracker` plan over those time stamps. Divided by
             ``position_scale`` like the positions.
+        start : array-like of shape (3,) or (7,), default=None
+            The robot's current pose (position, or position and quaternion ``x, y, z, w``, in
+            the recordings' unit): each trajectory is moved to start there, the offset fading
+            out over ``blend_steps``, so that the replay does not begin with a jump.
+        blend_steps : int, default=None
+            Steps over which ``start``'s offset fades out; ``None`` is a tenth of the steps.
+        overwrite : bool, default=False
+            Replace existing files at ``path``. Two trajectories are never written to one file,
+            and a fitted recording is never overwritten.
 
         Returns
         -------
         poses : ndarray of shape (n_trajectories, n_steps, 9) or (n_steps, 9)
             ``time`` (``np.linspace(0, duration_, n_steps)``), positions in the recordings' unit,
-            unit quaternions ``(x, y, z, w)`` (sign-continuous, first with ``w >= 0``), hand;
-            12 columns with ``velocities``, the last three ``vx, vy, vz``.
+            unit quaternions ``(x, y, z, w)`` (sign-continuous, first with ``w >= 0``), hand as
+            ``hand_output`` says; without the hand column when ``hand=None``; three more
+            columns ``vx, vy, vz`` with ``velocities``.
+
+        Warns
+        -----
+        UserWarning
+            When a position leaves the workspace (``workspace="warn"``; ``"raise"`` raises a
+            ``ValueError`` instead), naming the trajectory, the step and the excursion.
         """
         check_is_fitted(self)
-        S = np.asarray(X, dtype=float)
-        single = S.ndim == 2
-        if single:
-            S = S[None]
-        if S.ndim != 3 or S.shape[-1] != 7:
-            raise ValueError(
-                "X must be state trajectories of shape (n_trajectories, n_steps, 7) "
-                f"[x, y, z, rx, ry, rz, hand]; found shape {np.shape(X)}."
-            )
-        if not np.all(np.isfinite(S)):
-            raise ValueError("X must be finite; found NaN or inf.")
+        S, single = self._check_states(X)
         n, T, _ = S.shape
-        t = np.broadcast_to(np.linspace(0.0, self.duration_, T)[None, :, None], (n, T, 1))
-        poses = np.concatenate(
-            [t, S[..., :3] / self.position_scale, quaternions_from_rotvec(S[..., 3:6]), S[..., 6:]],
-            axis=-1,
-        )
+        files = None
+        if path is not None:  # refused before any work, so nothing is half written
+            files = _replay.replay_files(path, n, protected=self.source_files_, overwrite=overwrite)
+        position = S[..., :3] / self.position_scale
+        quaternion = quaternions_from_rotvec(S[..., 3:6])
+        if start is not None:
+            start, n_blend = self._check_start(start, blend_steps, T)
+            position, quaternion = _replay.blend_start(position, quaternion, start, n_blend)
+            quaternion = quaternions_from_rotvec(
+                Rotation.from_quat(quaternion.reshape(-1, 4)).as_rotvec().reshape(n, T, 3)
+            )
+        t = np.broadcast_to(np.linspace(0.0, self.duration_, T), (n, T))
+        columns = {"time": t[..., None], "position": position, "quaternion": quaternion}
+        if self.hand is not None:
+            low, high = self.hand_range_
+            columns["hand"] = _replay.hand_command(
+                S[..., 6:], self.hand_output, low, high, self.hand_threshold
+            )
         if velocities is not None:
-            poses = np.concatenate([poses, self._velocities(velocities, S.shape)], axis=-1)
-        if path is not None:
-            self._write(poses, path)
+            columns["velocity"] = self._velocities(velocities, S.shape)
+        if self.workspace != "ignore":
+            self.check_workspace(position, strict=self.workspace == "raise")
+        poses = np.concatenate(list(columns.values()), axis=-1)
+        if files is not None:
+            _replay.write_replay(files, self._replay_columns(columns))
         return poses[0] if single else poses
 
     def _velocities(self, velocities, shape):
@@ -340,24 +493,65 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
             raise ValueError("velocities must be finite; found NaN or inf.")
         return V / self.position_scale
 
-    def _write(self, poses, path):
-        if is_path(path):
-            directory = Path(path)
-            if directory.suffix == ".csv" and poses.shape[0] == 1:
-                files = [directory]
-            else:
-                files = [directory / f"demo_{m:03d}.csv" for m in range(poses.shape[0])]
-        else:
-            files = [Path(p) for p in path]
-            if len(files) != poses.shape[0]:
-                raise ValueError(
-                    f"path lists {len(files)} files for {poses.shape[0]} trajectories."
-                )
-        for file, pose in zip(files, poses, strict=True):
-            write_recording(
-                file, pose, hand=self.hand, extra=_VELOCITY_COLUMNS[: pose.shape[-1] - 9]
+    def _replay_columns(self, columns):
+        """``[(name, values (n, T), fmt), ...]`` of the replay CSV, in the plain layout."""
+        names = {
+            "time": ["time"],
+            "position": ["x", "y", "z"],
+            "quaternion": ["qx", "qy", "qz", "qw"],
+            "hand": [self.hand],
+            "velocity": ["vx", "vy", "vz"],
+        }
+        out = []
+        for kind, values in columns.items():
+            fmt = _replay.REPLAY_FORMATS[kind]
+            if kind == "hand" and self.hand_output == "threshold":
+                fmt = "%.9g"  # the command's levels, as they are
+            out += [(name, values[..., k], fmt) for k, name in enumerate(names[kind])]
+        return out
+
+    def check_workspace(self, positions, *, strict=False):
+        """Check generated positions against the demonstrated workspace.
+
+        The workspace is the bounding box of every demonstrated position grown by
+        ``workspace_margin`` on each side, and, with ``table_height``, the half-space above the
+        table plane.
+
+        Parameters
+        ----------
+        positions : array-like of shape (n_trajectories, n_steps, 3) or (n_steps, 3)
+            Positions in the recordings' unit (the ``x, y, z`` columns of ``inverse_transform``).
+        strict : bool, default=False
+            Raise instead of warning.
+
+        Returns
+        -------
+        report : sklearn.utils.Bunch
+            ``outside`` (n,) whether each trajectory leaves the workspace, ``step`` the first
+            step outside (-1 if none), ``excursion`` the largest distance outside, ``axis`` its
+            coordinate (``"x"``, ``"y"``, ``"z"`` or ``"table"``), ``worst_step`` where.
+
+        Raises
+        ------
+        ValueError
+            With ``strict=True``, when a trajectory leaves the workspace.
+        """
+        check_is_fitted(self)
+        p = np.asarray(positions, dtype=float)
+        p = p[None] if p.ndim == 2 else p
+        if p.ndim != 3 or p.shape[-1] != 3:
+            raise ValueError(
+                "positions must have shape (n_trajectories, n_steps, 3); found "
+                f"{np.shape(positions)}."
             )
-        return files
+        margin = self.workspace_margin
+        report = _replay.workspace_excursions(
+            p, self.workspace_low_ - margin, self.workspace_high_ + margin, self.table_height
+        )
+        if report.outside.any():
+            message = _replay.workspace_message(report, margin, self.table_height)
+            _replay.warn_or_raise(message, strict)
+        return report
 
     def get_feature_names_out(self, input_features=None):
         """Names of the state features: ``x, y, z, rx, ry, rz`` and the hand column's name.
@@ -369,11 +563,83 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
 
         Returns
         -------
-        names : ndarray of str, shape (7,)
+        names : ndarray of str, shape (7,), or (6,) when ``hand=None``
         """
-        return np.asarray(["x", "y", "z", "rx", "ry", "rz", self.hand], dtype=object)
+        names = ["x", "y", "z", "rx", "ry", "rz"] + ([] if self.hand is None else [self.hand])
+        return np.asarray(names, dtype=object)
+
+    def set_output(self, *, transform=None):
+        """Refuse DataFrame output: states are 3-D, ``(n_recordings, n_steps, n_features)``.
+
+        Parameters
+        ----------
+        transform : {"default", None}
+            ``"default"`` and ``None`` keep NumPy output; ``"pandas"`` and ``"polars"`` are
+            refused, since a DataFrame holds a 2-D table.
+
+        Returns
+        -------
+        self : SawyerTrajectoryAdapter
+        """
+        if transform not in (None, "default"):
+            raise ValueError(
+                f"set_output(transform={transform!r}) is not supported: the adapter returns 3-D "
+                "state trajectories (n_recordings, n_steps, n_features), which a DataFrame "
+                "cannot hold. Keep NumPy output and build a table yourself, e.g. "
+                "pd.DataFrame(states.reshape(-1, states.shape[-1]), "
+                "columns=adapter.get_feature_names_out())."
+            )
+        return self
 
     # -- task frames and evaluation ----------------------------------------------------------
+    def frames_from_pose(self, position, orientation=None):
+        """Task frames at object poses, in the state's unit (positions times ``position_scale``).
+
+        The one way to give frames an orientation that keeps frames and states in the same
+        unit; :func:`sklearn_tpgmr.frames.from_pose` knows nothing of ``position_scale``.
+
+        Parameters
+        ----------
+        position : array-like of shape (..., 3)
+            Frame origins in the recordings' unit.
+        orientation : array-like of shape (..., 4), scipy Rotation or None, default=None
+            Frame orientations as quaternions ``(x, y, z, w)`` (or a Rotation); ``None`` for
+            identity. They rotate the position block; orientation and hand stay unchanged.
+
+        Returns
+        -------
+        frames : ndarray of shape (..., 8, 8), or (..., 7, 7) when ``hand=None``
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from sklearn_tpgmr.adapters import SawyerTrajectoryAdapter
+        >>> adapter = SawyerTrajectoryAdapter(position_scale=100.0)   # states in cm
+        >>> quarter_turn = [0, 0, np.sin(np.pi / 4), np.cos(np.pi / 4)]        # about z
+        >>> F = adapter.frames_from_pose([0.6, 0.1, 0.0], quarter_turn)
+        >>> F[:3, 7].round(6).tolist(), F[:2, :2].round(6).tolist()
+        ([60.0, 10.0, 0.0], [[0.0, -1.0], [1.0, 0.0]])
+        """
+        p = np.asarray(position, dtype=float)
+        if p.ndim < 1 or p.shape[-1] != 3:
+            raise ValueError(f"position must have shape (..., 3); found {p.shape}.")
+        if not np.all(np.isfinite(p)):
+            raise ValueError("frame positions must be finite; found NaN or inf.")
+        rotation = None
+        if orientation is not None:
+            if not hasattr(orientation, "as_matrix"):
+                q = np.asarray(orientation, dtype=float)
+                if q.shape[-1:] != (4,) or not np.all(np.isfinite(q)):
+                    raise ValueError(
+                        f"orientation must be quaternions (x, y, z, w) of shape (..., 4); found "
+                        f"{q.shape}."
+                    )
+                if np.any(np.linalg.norm(q, axis=-1) < 1e-6):
+                    raise ValueError("orientation holds a zero quaternion.")
+                orientation = Rotation.from_quat(q.reshape(-1, 4))
+            rotation = orientation.as_matrix().reshape(p.shape[:-1] + (3, 3))
+        return from_pose(p * self.position_scale, rotation, n_extra_dims=self._n_features - 3)
+
     def frames_for(self, targets, *fixed):
         """Task frames for the paper's Sawyer set-up: ``A = I``, ``b = [p, 0, 0, 0, 0]``.
 
@@ -391,7 +657,7 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
         frames : ndarray of shape (n, P, 8, 8)
             Homogeneous frames over the state ``[x, y, z, rx, ry, rz, hand]``: identity
             orientation, origin at the position (scaled by ``position_scale``), zero offset on
-            the orientation and hand.
+            the orientation and hand (``(n, P, 7, 7)`` when ``hand=None``).
 
         Examples
         --------
@@ -418,10 +684,7 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
                     f"{f.shape}."
                 )
             parts.append(np.broadcast_to(f, (t.shape[0], 3))[:, None, :])
-        positions = np.concatenate(parts, axis=1) * self.position_scale
-        if not np.all(np.isfinite(positions)):
-            raise ValueError("frame positions must be finite; found NaN or inf.")
-        return from_pose(positions, n_extra_dims=4)
+        return self.frames_from_pose(np.concatenate(parts, axis=1))
 
     def critical_points(self, trajectories):
         """Start, grab and place points at ``hand_threshold``.
@@ -438,6 +701,11 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
         points : sklearn.utils.Bunch
             ``position`` (..., 3, 3), ``index`` (..., 3), ``found`` (..., 3), ``names``.
         """
+        if self.hand is None:
+            raise ValueError(
+                "critical_points needs the hand signal (grab and place are where it crosses "
+                "hand_threshold); this adapter reads recordings without a gripper (hand=None)."
+            )
         return critical_points(trajectories, threshold=self.hand_threshold)
 
     def __sklearn_tags__(self):
@@ -446,3 +714,14 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator):
         tags.input_tags.three_d_array = True
         tags.input_tags.string = True
         return tags
+
+
+def _files_of(X):
+    """The files among the recordings of ``X`` (also the logs of pairs), as strings."""
+    items = [] if is_path(X) or isinstance(X, dict) else list(X)  # X as read_many took it
+    files = []
+    for item in items:
+        for part in item if isinstance(item, tuple) else (item,):
+            if is_path(part):
+                files.append(str(part))
+    return files
