@@ -6,6 +6,9 @@ Inputs and the output folder are checked before any work (one ``error:`` line, e
 an earlier run's outputs are replaced only with ``--force``, and a run's outputs are written to a
 folder of their own and moved into ``--out`` once complete, so an interrupted run leaves the
 earlier ones whole.
+
+``fit`` and ``predict`` (in :mod:`sklearn_tpgmr._workflow`) take robot recordings and object
+poses to a model file, and a model file and new object poses to replay CSVs.
 """
 
 import argparse
@@ -324,6 +327,9 @@ def build_parser():
     reproduce.add_argument(
         "--force", action="store_true", help="replace the outputs of an earlier run in --out"
     )
+    from ._workflow import add_parsers
+
+    add_parsers(commands)
     return parser
 
 
@@ -338,6 +344,10 @@ def main(argv=None):
             _say(f"error: --out: {problem}")
             return 2
         return TASKS[args.task][0](args)
+    if args.command in ("fit", "predict"):
+        from ._workflow import run
+
+        return run(args)
     return 2  # argparse rejects unknown commands before this
 
 

@@ -4,6 +4,8 @@ from sklearn.base import BaseEstimator, RegressorMixin, _fit_context, clone
 from sklearn.utils._param_validation import HasMethods
 from sklearn.utils.validation import check_is_fitted
 
+from .metrics import trajectory_rmse
+
 __all__ = ["TransformedTrajectoryRegressor"]
 
 
@@ -151,10 +153,14 @@ class TransformedTrajectoryRegressor(RegressorMixin, BaseEstimator):
         )
 
     def score(self, X, frames):
-        """The regressor's score of the recordings' states for their frames.
+        """Minus the RMSE of the recordings' states against their reproductions.
 
-        For :class:`~sklearn_tpgmr.TPGMR` the negative trajectory RMSE in state space (larger
-        is better), so ``cross_val_score`` and ``GridSearchCV`` work without a scorer.
+        When the transformer names the features a score should compare (``score_features()``:
+        for the Sawyer adapter the positions and the hand, never the rotation vectors, whose
+        radians do not add to centimetres), the negative trajectory RMSE over those; otherwise
+        the regressor's own score of the states (for :class:`~sklearn_tpgmr.TPGMR` the negative
+        trajectory RMSE over every feature). Larger is better, so ``cross_val_score`` and
+        ``GridSearchCV`` work without a scorer.
 
         Parameters
         ----------
@@ -166,7 +172,13 @@ class TransformedTrajectoryRegressor(RegressorMixin, BaseEstimator):
         score : float
         """
         check_is_fitted(self)
-        return self.regressor_.score(self.transformer_.transform(X), frames)
+        states = self.transformer_.transform(X)
+        features = getattr(self.transformer_, "score_features", None)
+        if features is None:
+            return self.regressor_.score(states, frames)
+        keep = features()
+        predicted = self.regressor_.predict(frames)
+        return -trajectory_rmse(states[..., keep], predicted[..., keep])
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

@@ -51,8 +51,15 @@ def test_fit_predict_poses(study):
     grabs = model.transformer_.critical_points(poses)
     assert np.all(grabs.found[:, 1])
     score = model.score(recordings, frames)
-    assert score == model.regressor_.score(model.transform(recordings), frames)
-    assert score < 0
+    # positions and hand only (the adapter's score_features): never radians added to cm
+    keep = [0, 1, 2, 6]
+    truth, reproduced = (
+        model.transform(recordings)[..., keep],
+        model.predict_states(frames)[..., keep],
+    )
+    per_demo = np.sqrt(np.mean(np.sum((truth - reproduced) ** 2, axis=-1), axis=-1))
+    assert score == pytest.approx(-per_demo.mean(), rel=1e-12)
+    assert score != model.regressor_.score(model.transform(recordings), frames)
 
 
 def test_grid_search_over_the_regressor(study):

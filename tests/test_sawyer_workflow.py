@@ -440,3 +440,22 @@ def test_replay_files_are_never_silently_overwritten(tmp_path):
     with pytest.raises(ValueError, match="fitted recordings"):
         adapter.inverse_transform(states[:1], path=demo, overwrite=True)
     assert sorted(p.name for p in out.iterdir()) == ["demo_000.csv", "demo_001.csv"]
+
+
+def test_composite_score_compares_positions_and_hand_not_radians():
+    from sklearn_tpgmr.compose import TransformedTrajectoryRegressor
+    from sklearn_tpgmr.datasets import make_horticulture
+
+    study = make_horticulture(n_participants=1, random_state=0)
+    adapter = SawyerTrajectoryAdapter(n_steps=60, position_scale=100.0)
+    frames = adapter.frames_for(study.targets[0], study.bucket, study.home)
+    model = TransformedTrajectoryRegressor(TPGMR(n_components=4), adapter)
+    model.fit(study.recordings[0], frames)
+    states = model.transform(study.recordings[0])
+    predicted = model.predict_states(frames)
+    assert model.transformer_.score_features().tolist() == [0, 1, 2, 6]
+    keep = [0, 1, 2, 6]  # x, y, z (cm) and the hand; never the rotation vectors (radians)
+    expected = -np.sqrt(np.mean(np.sum((states[..., keep] - predicted[..., keep]) ** 2, -1), -1))
+    assert model.score(study.recordings[0], frames) == pytest.approx(expected.mean(), rel=1e-12)
+    no_hand = SawyerTrajectoryAdapter(hand=None)
+    assert no_hand.score_features().tolist() == [0, 1, 2]

@@ -568,6 +568,19 @@ class SawyerTrajectoryAdapter(TransformerMixin, BaseEstimator, auto_wrap_output_
         names = ["x", "y", "z", "rx", "ry", "rz"] + ([] if self.hand is None else [self.hand])
         return np.asarray(names, dtype=object)
 
+    def score_features(self):
+        """Indices of the state features a score compares: the positions and the hand.
+
+        The rotation vectors (radians) are left out, so that a score never adds them to
+        positions (metres, or centimetres with ``position_scale=100``);
+        :meth:`~sklearn_tpgmr.compose.TransformedTrajectoryRegressor.score` uses these.
+
+        Returns
+        -------
+        indices : ndarray of int, shape (4,), or (3,) when ``hand=None``
+        """
+        return np.array([0, 1, 2] + ([] if self.hand is None else [6]))
+
     def set_output(self, *, transform=None):
         """Refuse DataFrame output: states are 3-D, ``(n_recordings, n_steps, n_features)``.
 

@@ -1,0 +1,420 @@
+"""``python -m sklearn_tpgmr fit`` and ``predict``: from robot logs to a model file to replays.
+
+``fit`` reads recordings (a folder, or files), the object poses of every recording (a CSV:
+``recording,object,x,y,z[,qx,qy,qz,qw]``), fits a model behind the Sawyer adapter and writes it
+with :func:`sklearn_tpgmr.persistence.dump`. ``predict`` loads it with
+:func:`~sklearn_tpgmr.persistence.load`, reads new object poses (one situation per value of the
+``recording`` column) and writes one replay CSV per situation, and a PNG preview, checked
+against the demonstrated workspace. Bad input ends both with one line ``error: ...`` and exit
+status 2, and leaves no file or folder behind.
+"""
+
+import argparse
+import csv
+import os
+import shutil
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+# What a recording folder may hold: CSV logs, ROS 1 bags, ROS 2 bags (folders with a
+# metadata.yaml). ``NAME.hand.csv`` is the hand-signal log of recording ``NAME``.
+_HAND_SUFFIX = ".hand.csv"
+_UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
+_METHODS = {"tpgmr": "TP-GMR", "alpha": "αTP-GMR", "mpgmm": "mPGMM"}
+
+
+class UsageError(Exception):
+    """Bad input: reported as one line, exit status 2."""
+
+
+def _say(message):
+    print(message, file=sys.stderr, flush=True)
+
+
+# -- inputs -------------------------------------------------------------------------------------
+def _recording_name(path):
+    name = path.name
+    for suffix in (".csv", ".bag", ".db3", ".mcap"):
+        if name.endswith(suffix):
+            return name[: -len(suffix)]
+    return name
+
+
+def _recordings(sources):
+    """``{name: recording}`` of the command line's files and folders, in order."""
+    found = {}
+    for source in map(Path, sources):
+        if not source.exists():
+            raise UsageError(f"{source}: no such file or folder.")
+        if source.is_dir() and not (source / "metadata.yaml").is_file():
+            items = sorted(
+                p
+                for p in source.iterdir()
+                if (p.suffix in (".csv", ".bag") and not p.name.endswith(_HAND_SUFFIX))
+                or (p.is_dir() and (p / "metadata.yaml").is_file())
+            )
+            if not items:
+                raise UsageError(f"{source}: a folder without recordings (.csv, .bag, ROS 2 bags).")
+        else:
+            items = [source]
+        for item in items:
+            name = _recording_name(item)
+            if name in found:
+                raise UsageError(f"{item}: a second recording named {name!r}.")
+            hand = item.with_name(name + _HAND_SUFFIX)
+            found[name] = (str(item), str(hand)) if hand.is_file() else str(item)
+    return found
+
+
+def _float(text, where):
+    try:
+        value = float(text)
+    except ValueError:
+        raise UsageError(f"{where}: {text!r} is not a number.") from None
+    if not np.isfinite(value):
+        raise UsageError(f"{where}: {text!r} is not a finite number.")
+    return value
+
+
+def read_object_poses(path):
+    """``({recording: {object: (position (3,), quaternion (4,) or None)}}, object names)``."""
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"{path}: no such file.")
+    with open(path, newline="", encoding="utf-8-sig") as handle:
+        rows = [(k + 2, r) for k, r in enumerate(csv.DictReader(handle))]
+        header = [] if not rows else list(rows[0][1])
+    needed = ["recording", "object", "x", "y", "z"]
+    missing = [c for c in needed if c not in header]
+    if not rows or missing:
+        raise UsageError(
+            f"{path}: an object-pose CSV needs the columns recording,object,x,y,z (and "
+            f"optionally qx,qy,qz,qw); "
+            + (f"missing {', '.join(missing)}." if rows else "it has no rows.")
+        )
+    oriented = all(c in header for c in ("qx", "qy", "qz", "qw"))
+    poses, objects = {}, []
+    for line, row in rows:
+        where = f"{path}, line {line}"
+        p = np.array([_float(row[c], f"{where}, column {c!r}") for c in "xyz"])
+        q = None
+        if oriented:
+            q = np.array(
+                [_float(row[c], f"{where}, column {c!r}") for c in ("qx", "qy", "qz", "qw")]
+            )
+            if np.linalg.norm(q) < 1e-6:
+                raise UsageError(f"{where}: the quaternion is zero.")
+        name, obj = row["recording"].strip(), row["object"].strip()
+        if obj in poses.setdefault(name, {}):
+            raise UsageError(f"{where}: object {obj!r} of {name!r} given twice.")
+        poses[name][obj] = (p, q)
+        if obj not in objects:
+            objects.append(obj)
+    absent = {n: [o for o in objects if o not in objs] for n, objs in poses.items()}
+    absent = {n: objs for n, objs in absent.items() if objs}
+    if absent:
+        said = "; ".join(f"{n!r} lacks the pose of {', '.join(o)}" for n, o in absent.items())
+        raise UsageError(f"{path}: every recording needs the same objects: {said}.")
+    return poses, objects
+
+
+def _frames(adapter, poses, names, objects):
+    positions = np.array([[poses[n][o][0] for o in objects] for n in names])
+    quats = [[poses[n][o][1] for o in objects] for n in names]
+    if any(q is None for row in quats for q in row):
+        return adapter.frames_from_pose(positions)
+    return adapter.frames_from_pose(positions, np.array(quats))
+
+
+# -- fit ----------------------------------------------------------------------------------------
+def _model(args):
+    from . import MPGMM, TPGMR, AlphaTPGMR
+
+    if args.method == "mpgmm":
+        return MPGMM(n_components=args.n_components, random_state=0)
+    if args.method == "tpgmr":
+        return TPGMR(n_components=args.n_components, fusion=args.fusion)
+    gamma = "auto" if args.gamma == "auto" else _float(args.gamma, "--gamma")
+    return AlphaTPGMR(n_components=args.n_components, fusion=args.fusion, gamma=gamma)
+
+
+def _adapter(args):
+    from .adapters import SawyerTrajectoryAdapter
+
+    return SawyerTrajectoryAdapter(
+        n_steps=args.n_steps,
+        hand=None if args.hand == "none" else args.hand,
+        hand_topic=args.hand_topic,
+        position_scale=_UNITS[args.units],
+        trim=args.trim,
+        trim_speed=args.trim_speed,
+        align=None if args.align == "none" else args.align,
+    )
+
+
+def _leave_one_out(model, recordings, frames, units):
+    """Leave-one-out error of the positions (and hand) of each recording, printed."""
+    from sklearn.base import clone
+
+    from .metrics import trajectory_rmse
+
+    errors = []
+    for k in range(len(recordings)):
+        _say(f"[fit] leave-one-out {k + 1}/{len(recordings)} ...")
+        keep = [j for j in range(len(recordings)) if j != k]
+        fitted = clone(model).fit([recordings[j] for j in keep], frames[keep])
+        truth = fitted.transformer_.transform([recordings[k]])
+        predicted = fitted.predict_states(frames[[k]])
+        errors.append(trajectory_rmse(truth[..., :3], predicted[..., :3]))
+    print(
+        f"Leave-one-out position RMSE ({units}): mean {np.mean(errors):.3f}, per recording "
+        + ", ".join(f"{e:.3f}" for e in errors)
+    )
+
+
+def run_fit(args):
+    from .compose import TransformedTrajectoryRegressor
+    from .persistence import dump
+
+    start = time.perf_counter()
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise UsageError(f"--out: {out} exists; pass --force to replace it.")
+    if out.is_dir():
+        raise UsageError(f"--out: {out} is a folder; give the model file's name.")
+    regressor = _model(args)  # the options are checked before any reading
+    found = _recordings(args.recordings)
+    poses, objects = read_object_poses(args.objects)
+    unposed = [n for n in found if n not in poses]
+    if unposed:
+        raise UsageError(f"--objects: no object poses for recording(s) {', '.join(unposed)}.")
+    names = list(found)
+    _say(f"[fit] {len(names)} recordings, frames {', '.join(objects)}; reading ...")
+    adapter = _adapter(args)
+    recordings = [found[n] for n in names]
+    frames = _frames(adapter, poses, names, objects)
+    model = TransformedTrajectoryRegressor(regressor, adapter)
+    _say(f"[fit] fitting {_METHODS[args.method]} (K = {args.n_components}) ...")
+    model.fit(recordings, frames)
+    model.frame_names_ = list(objects)  # predict's object poses are put in this order
+    if args.loo:
+        _leave_one_out(model, recordings, frames, args.units)
+    tmp = out.with_name(f".{out.name}.tmp")
+    try:
+        dump(model, tmp)
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    print(
+        f"Model: {out}  ({_METHODS[args.method]}, {len(names)} recordings, frames "
+        f"{', '.join(objects)}, states in {args.units})"
+    )
+    _say(f"[fit] done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+# -- predict ------------------------------------------------------------------------------------
+def _start(text):
+    values = [_float(v, "--start") for v in text.split(",")]
+    if len(values) not in (3, 7):
+        raise UsageError(f"--start: give x,y,z or x,y,z,qx,qy,qz,qw; found {len(values)} values.")
+    return np.array(values)
+
+
+def _preview(poses, names, frames_xyz, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (top, side) = plt.subplots(1, 2, figsize=(10, 4.2))
+    for pose, name in zip(poses, names, strict=True):
+        (line,) = top.plot(pose[:, 1], pose[:, 2], lw=1.5, label=name)
+        side.plot(pose[:, 1], pose[:, 3], lw=1.5, color=line.get_color())
+    top.plot(*frames_xyz[..., :2].reshape(-1, 2).T, "k^", ms=6, label="objects")
+    side.plot(frames_xyz[..., 0].ravel(), frames_xyz[..., 2].ravel(), "k^", ms=6)
+    top.set(title="from above", xlabel="x (m)", ylabel="y (m)", aspect="equal")
+    side.set(title="from the side", xlabel="x (m)", ylabel="z (m)")
+    top.legend(fontsize="small", loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def run_predict(args):
+    from .persistence import load
+
+    start = time.perf_counter()
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise UsageError(f"--out: {out} exists; pass --force to replace it.")
+    if not Path(args.model).is_file():
+        raise UsageError(f"{args.model}: no such model file.")
+    try:
+        model = load(args.model)
+    except Exception as exc:  # skops, zip and untrusted-type errors: say which file
+        raise UsageError(f"{args.model}: not a model file this package can load ({exc}).") from None
+    objects = getattr(model, "frame_names_", None)
+    if objects is None:
+        raise UsageError(f"{args.model}: not written by 'python -m sklearn_tpgmr fit'.")
+    poses, given = read_object_poses(args.objects)
+    extra = [o for o in given if o not in objects]
+    if extra:
+        raise UsageError(f"--objects: the model knows no object {', '.join(extra)}.")
+    start_pose = None if args.start is None else _start(args.start)
+    adapter = model.transformer_
+    adapter.set_params(
+        hand_output=args.hand_output,
+        workspace="raise" if args.strict else "warn",
+        table_height=args.table_height,
+    )
+    names = list(poses)
+    frames = _frames(adapter, poses, names, objects)
+    _say(f"[predict] {len(names)} situations, frames {', '.join(objects)} ...")
+    states = model.predict_states(frames)
+    # Everything is written to a temporary folder, moved into place when complete.
+    parent = out.parent if out.parent.is_dir() else None
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            poses_out = adapter.inverse_transform(
+                states,
+                path=[tmp / f"{n}.csv" for n in names],
+                start=start_pose,
+                blend_steps=args.blend_steps,
+            )
+        for w in caught:
+            _say(f"warning: {w.message}")
+        if not args.no_preview:
+            origins = np.array([[poses[n][o][0] for o in objects] for n in names])
+            _preview(poses_out, names, origins, tmp / "preview.png")
+        if out.is_dir():  # --force
+            shutil.rmtree(out)
+        elif out.exists():
+            out.unlink()
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    for n in names:
+        print(f"Replay: {out / (n + '.csv')}")
+    if not args.no_preview:
+        print(f"Preview: {out / 'preview.png'}")
+    _say(f"[predict] done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+# -- the parsers -----------------------------------------------------------------------------------
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1; found {value}")
+    return value
+
+
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value > 0 or not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a positive number; found {text}")
+    return value
+
+
+def _one_line_errors(parser):
+    """Make a parser report bad arguments as one line (``prog: error: ...``), exit status 2."""
+
+    def error(message):
+        print(f"{parser.prog}: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+    parser.error = error
+    return parser
+
+
+def add_parsers(commands):
+    """Add the ``fit`` and ``predict`` subcommands to the command line's subparsers."""
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    fit = _one_line_errors(
+        commands.add_parser(
+            "fit",
+            help="fit a model on robot recordings and object poses; write a model file",
+            description="Fit a model on recordings and the object poses of each, and write it "
+            "as a skops file. A folder of recordings holds NAME.csv (rostopic echo -p or plain "
+            "CSV), NAME.bag or ROS 2 bag folders; NAME.hand.csv is the hand-signal log of NAME.",
+            formatter_class=fmt,
+        )
+    )
+    fit.add_argument("recordings", nargs="+", help="recording files or folders of them")
+    fit.add_argument(
+        "--objects",
+        required=True,
+        metavar="CSV",
+        help="object poses per recording: recording,object,x,y,z[,qx,qy,qz,qw] (metres)",
+    )
+    fit.add_argument("--out", required=True, metavar="FILE", help="the model file (.skops)")
+    fit.add_argument("--method", choices=sorted(_METHODS), default="alpha", help="the model")
+    fit.add_argument("--n-components", type=_positive_int, default=5, metavar="K", help="K")
+    fit.add_argument(
+        "--gamma", default="auto", help="αTP-GMR's γ, or auto (the paper's cost chooses it)"
+    )
+    fit.add_argument("--fusion", choices=["gmr", "product"], default="gmr", help="fusion order")
+    fit.add_argument("--n-steps", type=_positive_int, default=200, help="steps per trajectory")
+    fit.add_argument("--units", choices=sorted(_UNITS), default="cm", help="the states' unit")
+    fit.add_argument("--hand", default="hand", help="hand column, or none (no gripper)")
+    fit.add_argument("--hand-topic", default=None, help="bags: the hand-signal topic")
+    fit.add_argument("--trim", action="store_true", help="cut stationary starts and ends")
+    fit.add_argument("--trim-speed", type=_positive_float, default=0.01, help="m/s")
+    fit.add_argument("--align", choices=["none", "dtw"], default="none", help="time alignment")
+    fit.add_argument("--loo", action="store_true", help="print the leave-one-out error")
+    fit.add_argument("--force", action="store_true", help="replace an existing --out")
+    predict = _one_line_errors(
+        commands.add_parser(
+            "predict",
+            help="replay CSVs (and a preview) for new object poses from a model file",
+            description="Generate a trajectory per situation (one value of the 'recording' "
+            "column of --objects) and write it as a replay CSV time,x,y,z,qx,qy,qz,qw,hand, "
+            "with preview.png, to --out; positions outside the demonstrated workspace warn (or "
+            "fail with --strict).",
+            formatter_class=fmt,
+        )
+    )
+    predict.add_argument("model", help="a model file written by fit")
+    predict.add_argument("--objects", required=True, metavar="CSV", help="new object poses")
+    predict.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    predict.add_argument(
+        "--hand-output",
+        choices=["clip", "threshold", "raw"],
+        default="threshold",
+        help="the hand column: 0/1 command, clipped signal, or raw",
+    )
+    predict.add_argument("--start", default=None, help="current pose x,y,z[,qx,qy,qz,qw] (m)")
+    predict.add_argument(
+        "--blend-steps", type=_positive_int, default=None, help="steps to blend --start over"
+    )
+    predict.add_argument("--table-height", type=float, default=None, help="table plane z (m)")
+    predict.add_argument("--strict", action="store_true", help="fail outside the workspace")
+    predict.add_argument("--no-preview", action="store_true", help="no preview.png")
+    predict.add_argument("--force", action="store_true", help="replace an existing --out")
+
+
+def run(args):
+    """Run ``fit`` or ``predict``; bad input is one line on stderr and exit status 2."""
+    try:
+        return {"fit": run_fit, "predict": run_predict}[args.command](args)
+    except UsageError as exc:
+        _say(f"error: {exc}")
+    except (OSError, ValueError, TypeError, ImportError) as exc:  # the readers name the file
+        _say(f"error: {exc}")
+    return 2
