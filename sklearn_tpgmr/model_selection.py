@@ -276,7 +276,8 @@ class GoldenSectionSearchCV(BaseSearchCV):
         Refit the best value on the whole data; with several metrics, the metric to search on
         and to refit with.
     verbose : int, default=0
-        Print every evaluation when positive (and scikit-learn's messages above 1).
+        When positive, print every evaluated value and its mean score, with scikit-learn's
+        message for each batch of fits (and, above 1, for each fit).
     pre_dispatch : int or str, default="2*n_jobs"
         As in :class:`~sklearn.model_selection.GridSearchCV`.
     error_score : "raise" or float, default="raise"

@@ -70,8 +70,17 @@ def test_bic_picks_the_generating_number_of_components(seed):
     X, frames, times = sample_tpgmm(n_demos=8, n_steps=90, random_state=seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
-        bics = [best_of_inits(k, X, frames, times).bic(X, frames) for k in range(1, 7)]
+        models = [best_of_inits(k, X, frames, times) for k in range(1, 7)]
+    bics = [model.bic(X, frames) for model in models]
     assert int(np.argmin(bics)) + 1 == 3, np.round(bics)
+    # The same criterion on EM's objective (the frames' local densities multiplied, as
+    # score_samples returns) keeps adding components: why bic uses the global likelihood.
+    n_points = X.shape[0] * X.shape[1]
+    pseudo = [
+        -2.0 * m.score_samples(X, frames).sum() + m._n_parameters() * np.log(n_points)
+        for m in models
+    ]
+    assert int(np.argmin(pseudo)) + 1 > 3, np.round(pseudo)
 
 
 def _textbook(log_likelihood, p, n_points):
