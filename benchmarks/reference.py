@@ -99,8 +99,13 @@ def to_local(X, frames):
     return out
 
 
-def fit_tpgmm(X, frames, times, n_components=3, reg_covar=1e-4, tol=1e-5, max_iter=100):
+def fit_tpgmm(
+    X, frames, times, n_components=3, reg_covar=1e-4, tol=1e-5, max_iter=100, reg_covar_init=None
+):
     """EM for a TP-GMM with PbDlib's time-based initialisation and stopping rule.
+
+    ``reg_covar_init`` regularises the initial covariances (None: ``reg_covar``; PbDlib's
+    ``init_tensorGMM_timeBased`` adds 1e-4 whatever its EM uses).
 
     Returns a dict with ``weights`` (K,), ``means`` (K, P, D), ``covariances`` (K, P, D, D),
     ``n_iter``, ``local`` (the local data, (n, T, P, d)).
@@ -126,7 +131,8 @@ def fit_tpgmm(X, frames, times, n_components=3, reg_covar=1e-4, tol=1e-5, max_it
         priors[k] = idx.sum()
         for j in range(P):
             means[k, j] = data[j][idx].mean(axis=0)
-            covs[k, j] = np.cov(data[j][idx].T) + reg_covar * np.eye(D)
+            init_reg = reg_covar if reg_covar_init is None else reg_covar_init
+            covs[k, j] = np.cov(data[j][idx].T) + init_reg * np.eye(D)
     priors /= priors.sum()
 
     lls = []
@@ -329,10 +335,15 @@ def fit_alpha_tpgmr(
     normalize_cost=True,
     gamma_bounds=(-125.0, 0.0),
     xatol=1e-4,
+    gamma_grid=0,
     **kw,
 ):
     """αTP-GMR: TP-GMR, frame relevance per step, and γ (given, or by golden-section search
-    of the reproduction cost, each evaluation reproducing every demo step by step)."""
+    of the reproduction cost, each evaluation reproducing every demo step by step).
+
+    ``gamma_grid > 0`` (bounds ``(low, 0)`` only): first the cost at ``0`` and at
+    ``gamma_grid - 1`` values of ``-|γ|`` log-spaced from ``1e-3`` to ``-low``, then the
+    bounded search between the best one's neighbours; γ is the best value evaluated."""
     model = fit_tpgmr(X, frames, times, n_components, reg_covar, fusion, **kw)
     covs = relevance_covariances(model["local"], relevance_reg)
     log_m = log_relevance(covs, relevance)
@@ -344,8 +355,20 @@ def fit_alpha_tpgmr(
             mean, cov = predict(model, frames, None, w)
             return trajectory_cost(X, mean, cov, cost_weighting, normalize_cost)
 
-        res = minimize_scalar(cost, bounds=gamma_bounds, method="bounded", options={"xatol": xatol})
-        gamma = float(res.x)
+        if not gamma_grid:
+            res = minimize_scalar(
+                cost, bounds=gamma_bounds, method="bounded", options={"xatol": xatol}
+            )
+            gamma = float(res.x)
+        else:
+            low, high = gamma_bounds
+            assert high == 0.0, "the reference's grid covers bounds (low, 0) only"
+            grid = np.append(-np.geomspace(-low, 1e-3, gamma_grid - 1), 0.0)  # increasing
+            costs = [cost(g) for g in grid]
+            i = int(np.argmin(costs))
+            bracket = (grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)])
+            res = minimize_scalar(cost, bounds=bracket, method="bounded", options={"xatol": xatol})
+            gamma = float(res.x) if res.fun < costs[i] else float(grid[i])
     model["gamma"] = float(gamma)
     model["alpha"] = frame_weights(log_m, gamma, smoothing_window)
     return model

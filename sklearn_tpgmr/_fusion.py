@@ -13,7 +13,8 @@ model and the time stamps (a dict of arrays the estimator stores, so that the fi
 plain arrays); ``move`` applies the query frames (the part that does not depend on frame
 weights, so that the γ search of αTP-GMR moves the training frames once); ``fuse`` takes the
 weighted product over frames (precisions scaled by the weights, paper eq. 5) and returns the
-means and covariances of the generated points.
+means and covariances of the generated points; ``repeat`` lays ``n`` copies of the time axis end
+to end, so that ``n`` per-step weightings (a batch of γ) are fused in one call.
 """
 
 import math
@@ -308,6 +309,13 @@ class ProductFusion:
         t0, basis = _time_basis(times)
         return {**state, "t0": float(t0), "basis": basis}
 
+    def repeat(self, state, moved, n):
+        """``state`` and ``moved`` for the time stamps repeated ``n`` times (a batch of ``n``
+        weightings fused in one call, e.g. the γ grid)."""
+        if moved.shape[3] > 1:
+            moved = np.tile(moved, (1, 1, 1, n, 1))
+        return {**state, "basis": np.tile(state["basis"], (1, n))}, moved
+
     def move(self, state, B, c):
         """θ moved by the frames' inverses ``(Q, S, P, ...)``, ``(P, E, Q, S, K)``."""
         C = _product_coefficients(B.transpose(2, 0, 1, 3, 4), c.transpose(2, 0, 1, 3))
@@ -345,6 +353,15 @@ class GMRFusion:
         """``state`` for other time stamps (the frames' GMR outputs there)."""
         table = _frame_gmr(state["log_weights"], means, covariances, reg_covar, times)
         return {**state, "table": table}
+
+    def repeat(self, state, moved, n):
+        """``state`` and ``moved`` for the time stamps repeated ``n`` times (a batch of ``n``
+        weightings fused in one call, e.g. the γ grid)."""
+        C, table = moved
+        if C.shape[1] > 1:
+            C = np.tile(C, (1, n, 1, 1, 1))
+        table = np.tile(table, (1, 1, n))
+        return {**state, "table": table}, (C, table)
 
     def move(self, state, B, c):
         """The linear maps of the frames ``(Q, S, E, P, E)``, with the GMR outputs to move."""

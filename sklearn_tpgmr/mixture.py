@@ -366,23 +366,26 @@ def fit_tpgmm(
     random_state,
     verbose=0,
     name="EM",
+    reg_covar_init=None,
 ):
     """EM for a TP-GMM on local data ``(N, P, D)``; returns a dict of fitted arrays.
 
-    ``reg_covar`` is a float, or per frame and dimension ``(P, D)`` (see
-    :func:`regularization_scale`). A component that empties or collapses is re-seeded (once)
-    at the points the model explains worst, with a :class:`~sklearn.exceptions.ConvergenceWarning`;
-    one left with fewer than ``D + 1`` points' worth of data is kept, regularised, with a warning.
-    ``name`` is what the ``verbose`` printout and the warnings call the loop.
+    ``reg_covar`` (EM) and ``reg_covar_init`` (the initial covariances; None: ``reg_covar``)
+    are floats, or per frame and dimension ``(P, D)`` (see :func:`regularization_scale`). A
+    component that empties or collapses is re-seeded (once) at the points the model explains
+    worst, with a :class:`~sklearn.exceptions.ConvergenceWarning`; one left with fewer than
+    ``D + 1`` points' worth of data is kept, regularised, with a warning. ``name`` is what the
+    ``verbose`` printout and the warnings call the loop.
     """
     N, P, D = data.shape
     check_n_components(n_components, N)
     rng = check_random_state(random_state)
+    init_reg = reg_covar if reg_covar_init is None else reg_covar_init
     if init_params == "time":
-        weights, means, covariances = _init_time(data, n_components, reg_covar)
+        weights, means, covariances = _init_time(data, n_components, init_reg)
     else:
         resp = _init_resp(data, n_components, init_params, rng)
-        weights, means, covariances = _m_step(data, resp, reg_covar)
+        weights, means, covariances = _m_step(data, resp, init_reg)
 
     reseeds = []  # (iteration, number of components re-seeded after its M-step); 0 = init
     spent = np.zeros(n_components, dtype=bool)
@@ -448,8 +451,8 @@ class TPGMMFitMixin:
     :class:`~sklearn_tpgmr.AlphaTPGMR`).
 
     The estimator has :class:`TPGMM`'s parameters (``n_components``, ``times``,
-    ``init_params``, ``reg_covar``, ``reg_covar_scale``, ``tol``, ``max_iter``,
-    ``random_state``, ``verbose``).
+    ``init_params``, ``reg_covar``, ``reg_covar_init``, ``reg_covar_scale``, ``tol``,
+    ``max_iter``, ``random_state``, ``verbose``).
     """
 
     def _fit_mixture(self, X, frames):
@@ -466,7 +469,9 @@ class TPGMMFitMixin:
         warn_frame_units(X, frames)
         times = resolve_times(self.times, n_steps)
         data = local_data(X, frames, times)
-        reg_covar = self.reg_covar * regularization_scale(data, self.reg_covar_scale)
+        scale = regularization_scale(data, self.reg_covar_scale)
+        reg_covar = self.reg_covar * scale
+        init = self.reg_covar if self.reg_covar_init is None else self.reg_covar_init
         with _em_blas_threads(data.size * self.n_components):
             fitted = fit_tpgmm(
                 data,
@@ -477,6 +482,7 @@ class TPGMMFitMixin:
                 max_iter=self.max_iter,
                 random_state=self.random_state,
                 verbose=self.verbose,
+                reg_covar_init=init * scale,
             )
         self.times_ = times
         self.reg_covar_ = reg_covar
@@ -509,6 +515,11 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
         k-means on the stacked local data; ``"random"``: random responsibilities.
     reg_covar : float, default=1e-4
         Added to every covariance diagonal; see ``reg_covar_scale`` for its units.
+    reg_covar_init : float, default=None
+        Added to the diagonals of the initial covariances instead, when given (``None``:
+        ``reg_covar``), in the same units. PbDlib regularises its time-based initialisation
+        with 1e-4 and its EM with 1e-8 (the authors' αTP-GMR demo):
+        ``reg_covar_init=1e-4, reg_covar=1e-8`` reproduces it.
     reg_covar_scale : {"absolute", "relative"}, default="absolute"
         ``"absolute"``: ``reg_covar`` is in the units of the local data ``[t, local x]`` and
         added as is (PbDlib's convention). The model then depends on the units: positions in
@@ -589,6 +600,7 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
         "times": ["array-like", None],
         "init_params": [StrOptions({"time", "kmeans", "random"})],
         "reg_covar": [Interval(numbers.Real, 0.0, MAX_ABS_VALUE, closed="both")],
+        "reg_covar_init": [Interval(numbers.Real, 0.0, MAX_ABS_VALUE, closed="both"), None],
         "reg_covar_scale": [StrOptions({"absolute", "relative"})],
         "tol": [Interval(numbers.Real, 0.0, None, closed="left")],
         "max_iter": [Integers(MIN_ITER + 1)],
@@ -603,6 +615,7 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
         times=None,
         init_params="time",
         reg_covar=1e-4,
+        reg_covar_init=None,
         reg_covar_scale="absolute",
         tol=1e-5,
         max_iter=100,
@@ -613,6 +626,7 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
         self.times = times
         self.init_params = init_params
         self.reg_covar = reg_covar
+        self.reg_covar_init = reg_covar_init
         self.reg_covar_scale = reg_covar_scale
         self.tol = tol
         self.max_iter = max_iter

@@ -37,9 +37,10 @@ from ._validation import (
 from .mixture import TPGMM, TPGMMFitMixin, regularization_scale
 from .relevance import (
     frame_relevance_weights,
+    gamma_grid_points,
     log_relevance,
     relevance_covariances,
-    weighted_trajectory_cost,
+    trajectory_costs,
 )
 
 __all__ = ["TPGMR", "AlphaTPGMR"]
@@ -77,6 +78,9 @@ class TPGMR(
     reg_covar : float, default=1e-4
         Added to every covariance diagonal in EM and, with ``fusion="gmr"``, to each frame's GMR
         output covariance before the product; see ``reg_covar_scale`` for its units.
+    reg_covar_init : float, default=None
+        Added to the initial covariances instead, when given (``None``: ``reg_covar``); see
+        :class:`TPGMM` (PbDlib: ``reg_covar_init=1e-4, reg_covar=1e-8``).
     reg_covar_scale : {"absolute", "relative"}, default="absolute"
         ``"absolute"``: ``reg_covar`` is in the units of the local data ``[t, local x]``
         (PbDlib's convention), so the reproductions depend on the units: scaling the positions
@@ -166,6 +170,7 @@ class TPGMR(
         fusion="product",
         init_params="time",
         reg_covar=1e-4,
+        reg_covar_init=None,
         reg_covar_scale="absolute",
         tol=1e-5,
         max_iter=100,
@@ -179,6 +184,7 @@ class TPGMR(
         self.fusion = fusion
         self.init_params = init_params
         self.reg_covar = reg_covar
+        self.reg_covar_init = reg_covar_init
         self.reg_covar_scale = reg_covar_scale
         self.tol = tol
         self.max_iter = max_iter
@@ -347,8 +353,10 @@ class AlphaTPGMR(TPGMR):
     and frame (eq. 6), and the weights ``α_{n,j} ∝ m(Σ̃_n^(j))^γ`` (eq. 7) scale the frames'
     precisions in the product (eq. 5). γ is a hyper-parameter: set it, tune it with
     :class:`~sklearn.model_selection.GridSearchCV` or
-    :class:`~sklearn_tpgmr.model_selection.GoldenSectionSearchCV`, or let ``gamma="auto"`` run
-    the paper's bounded golden-section search on the reproduction cost of eq. (8)-(10).
+    :class:`~sklearn_tpgmr.model_selection.GoldenSectionSearchCV`, or let ``gamma="auto"``
+    minimise the reproduction cost of eq. (8)-(10) on the training demonstrations: a coarse
+    grid over the scales of γ, then the paper's bounded golden-section search around the best
+    grid point (``gamma_grid=0``: the paper's search alone, which assumes a single minimum).
 
     The weights (which sum to 1 over the ``P`` frames) enter the product as precision scales
     ``P · α``, so that uniform relevance (``γ = 0``) is exactly TP-GMR in both fusion orders.
@@ -379,6 +387,14 @@ class AlphaTPGMR(TPGMR):
     normalize_cost : bool, default=True
         Normalise the cost's step weights per demonstration as eq. (10); ``False`` uses the raw
         norms like the authors' released code.
+    gamma_grid : int, default=25
+        Points of the coarse grid of ``gamma="auto"``
+        (:func:`~sklearn_tpgmr.relevance.gamma_grid_points`: both bounds, 0, and ``|γ|``
+        log-spaced from ``1e-3`` to the bounds), evaluated in batches; the bounded search then
+        refines γ between the best point's neighbours, and γ is the best value evaluated, so
+        its cost is never above that of γ = 0 (plain TP-GMR) when 0 lies within the bounds.
+        ``0``: the paper's bounded search over the whole interval alone (MATLAB's ``fminbnd``,
+        the authors' code), which finds one local minimum of a cost that often has several.
     xatol : float, default=1e-4
         Absolute tolerance on γ of the golden-section search (MATLAB ``fminbnd``'s default).
     times : array-like of shape (n_steps,), default=None
@@ -389,6 +405,8 @@ class AlphaTPGMR(TPGMR):
         EM initialisation.
     reg_covar : float, default=1e-4
         EM covariance regularisation (see :class:`TPGMR`).
+    reg_covar_init : float, default=None
+        Regularisation of the initial covariances (``None``: ``reg_covar``; see :class:`TPGMM`).
     reg_covar_scale : {"absolute", "relative"}, default="absolute"
         Units of ``reg_covar`` and ``relevance_reg``: as given, or fractions of the data's
         variance (see :class:`TPGMR`).
@@ -444,7 +462,7 @@ class AlphaTPGMR(TPGMR):
         α over the training time stamps (each column sums to 1).
     gamma_search_ : dict
         Only when ``gamma="auto"``: ``{"gamma": ndarray, "cost": ndarray}``, every γ the search
-        evaluated and its cost, in order.
+        evaluated and its cost, in order (the grid first, then the refinement).
 
     See Also
     --------
@@ -477,6 +495,7 @@ class AlphaTPGMR(TPGMR):
         "smoothing_window": [Integers(1)],
         "cost_weighting": [StrOptions({"covariance", "precision", "none"})],
         "normalize_cost": ["boolean"],
+        "gamma_grid": [Interval(numbers.Integral, 0, None, closed="left")],
         "xatol": [Interval(numbers.Real, 0.0, None, closed="neither")],
     }
 
@@ -491,11 +510,13 @@ class AlphaTPGMR(TPGMR):
         smoothing_window=11,
         cost_weighting="covariance",
         normalize_cost=True,
+        gamma_grid=25,
         xatol=1e-4,
         times=None,
         fusion="product",
         init_params="time",
         reg_covar=1e-4,
+        reg_covar_init=None,
         reg_covar_scale="absolute",
         tol=1e-5,
         max_iter=100,
@@ -510,6 +531,7 @@ class AlphaTPGMR(TPGMR):
             fusion=fusion,
             init_params=init_params,
             reg_covar=reg_covar,
+            reg_covar_init=reg_covar_init,
             reg_covar_scale=reg_covar_scale,
             tol=tol,
             max_iter=max_iter,
@@ -525,6 +547,7 @@ class AlphaTPGMR(TPGMR):
         self.smoothing_window = smoothing_window
         self.cost_weighting = cost_weighting
         self.normalize_cost = normalize_cost
+        self.gamma_grid = gamma_grid
         self.xatol = xatol
 
     def _check_fit_data(self, X):
@@ -545,6 +568,11 @@ class AlphaTPGMR(TPGMR):
             raise ValueError(
                 f"gamma_bounds must be two finite floats (low, high) with low < high; found "
                 f"{self.gamma_bounds!r}."
+            )
+        if 0 < self.gamma_grid < 3:
+            raise ValueError(
+                "gamma_grid must be 0 (the paper's bounded search alone) or at least 3 (the "
+                f"bounds and a point between); found {self.gamma_grid}."
             )
         if X.shape[0] < 2:
             raise ValueError(
@@ -575,28 +603,25 @@ class AlphaTPGMR(TPGMR):
         )
 
     def _tune_gamma(self, X, frames):
-        """Bounded golden-section search of the paper's reproduction cost over γ."""
-        kernel = FUSIONS[self.fusion]
-        state = self._reproduction_
-        moved = kernel.move(state, *frame_maps(frames))  # independent of γ: computed once
-        P = self.n_frames_in_
-        evaluated = []
+        """γ minimising the paper's reproduction cost: a coarse grid, then a bounded search.
 
-        def cost(gamma):
-            alpha = frame_relevance_weights(self._log_relevance_, gamma, self.smoothing_window)
-            mean, cov = kernel.fuse(state, moved, P * alpha.T, True)
-            value = weighted_trajectory_cost(X, mean, cov, self.cost_weighting, self.normalize_cost)
-            evaluated.append((float(gamma), value))
-            if self.verbose:
-                print(f"gamma {gamma:.6g}: cost {value:.6g}")
-            return value
-
+        ``gamma_grid=0`` is the paper's search alone (MATLAB's ``fminbnd`` over the bounds).
+        Returns γ and every evaluation in order.
+        """
+        cost = _GammaCost(self, X, frames)
         bounds = tuple(float(b) for b in self.gamma_bounds)
-        result = minimize_scalar(
-            cost, bounds=bounds, method="bounded", options={"xatol": self.xatol}
-        )
-        gammas, costs = (np.asarray(v) for v in zip(*evaluated, strict=True))
-        return float(result.x), {"gamma": gammas, "cost": costs}
+        if not self.gamma_grid:
+            result = minimize_scalar(
+                cost, bounds=bounds, method="bounded", options={"xatol": self.xatol}
+            )
+            return float(result.x), cost.search()
+        grid = gamma_grid_points(bounds, self.gamma_grid)
+        best = int(np.argmin(cost.batch(grid)))
+        bracket = (grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)])
+        minimize_scalar(cost, bounds=bracket, method="bounded", options={"xatol": self.xatol})
+        search = cost.search()
+        # The best γ evaluated: never worse than any grid point, γ = 0 (TP-GMR) included.
+        return float(search["gamma"][np.argmin(search["cost"])]), search
 
     def _step_weights(self, times):
         """``P · α`` per step, ``(n_steps, n_frames)``, interpolated at other time stamps."""
@@ -605,3 +630,66 @@ class AlphaTPGMR(TPGMR):
             alpha = np.stack([np.interp(times, self.times_, a) for a in alpha])
             alpha = alpha / alpha.sum(axis=0, keepdims=True)
         return self.n_frames_in_ * alpha.T
+
+
+class _GammaCost:
+    """The γ cost of a fitted αTP-GMR on its training demonstrations, recording every call.
+
+    The training frames move the local models once; each γ (or batch of γ) only re-fuses them.
+    """
+
+    # Doubles that the temporaries of one batch of γ may hold (1 MB): the fusion is bound by
+    # memory traffic, so a batch pays only while it stays about cache-sized.
+    _BATCH_DOUBLES = 2**17
+
+    def __init__(self, model, X, frames):
+        self.model, self.X = model, X
+        self.kernel = FUSIONS[model.fusion]
+        self.state = model._reproduction_
+        self.moved = self.kernel.move(self.state, *frame_maps(frames))
+        K, P, D = model.means_.shape
+        per_gamma = X.shape[0] * self.kernel.doubles_per_query(
+            K, P, D, X.shape[1], True, frames.ndim == 5
+        )
+        self.batch_size = max(1, self._BATCH_DOUBLES // per_gamma)
+        self.gammas, self.costs = [], []
+
+    def __call__(self, gamma):
+        return float(self.batch(np.array([gamma]))[0])
+
+    def batch(self, gammas):
+        """Costs of every γ in ``gammas`` (recorded in order)."""
+        out = self.evaluate(np.asarray(gammas, dtype=float))
+        for gamma, value in zip(gammas, out, strict=True):
+            self.gammas.append(float(gamma))
+            self.costs.append(float(value))
+            if self.model.verbose:
+                print(f"gamma {gamma:.6g}: cost {value:.6g}")
+        return out
+
+    def evaluate(self, gammas):
+        """Costs of every γ in ``gammas``, fused ``batch_size`` at a time."""
+        m = self.model
+        out = np.empty(len(gammas))
+        n, T = self.X.shape[:2]
+        P = m.n_frames_in_
+        for start in range(0, len(gammas), self.batch_size):
+            part = gammas[start : start + self.batch_size]
+            G = len(part)
+            alpha = frame_relevance_weights(m._log_relevance_, part, m.smoothing_window)
+            weights = P * np.swapaxes(alpha, 1, 2).reshape(G * T, P)
+            state, moved = self.state, self.moved
+            if G > 1:
+                state, moved = self.kernel.repeat(state, moved, G)
+            mean, cov = self.kernel.fuse(state, moved, weights, True)
+            d = mean.shape[-1]
+            mean = np.swapaxes(mean.reshape(n, G, T, d), 0, 1)
+            cov = np.swapaxes(cov.reshape(n, G, T, d, d), 0, 1)
+            out[start : start + G] = trajectory_costs(
+                self.X, mean, cov, m.cost_weighting, m.normalize_cost
+            )
+        return out
+
+    def search(self):
+        """Every evaluation so far, in order: ``{"gamma": ndarray, "cost": ndarray}``."""
+        return {"gamma": np.asarray(self.gammas), "cost": np.asarray(self.costs)}

@@ -23,7 +23,12 @@ __all__ = [
     "smooth_frame_weights",
     "frame_importance",
     "weighted_trajectory_cost",
+    "gamma_grid_points",
 ]
+
+# The smallest |γ| of the coarse grid: below it the weights differ from uniform ones by less
+# than a thousandth of the log relevance ratio between the frames, so the cost is flat there.
+_GRID_MIN_ABS = 1e-3
 
 
 def relevance_covariances(X_local, reg=1e-2):
@@ -101,13 +106,13 @@ def smooth_frame_weights(weights, window=1):
 
     Parameters
     ----------
-    weights : ndarray of shape (n_frames, n_steps)
+    weights : ndarray of shape (..., n_frames, n_steps)
     window : int, default=1
         Odd window length in steps; 1 leaves the weights unchanged.
 
     Returns
     -------
-    smoothed : ndarray of shape (n_frames, n_steps)
+    smoothed : ndarray of shape (..., n_frames, n_steps)
 
     Examples
     --------
@@ -125,7 +130,7 @@ def smooth_frame_weights(weights, window=1):
     total = convolve1d(weights, kernel, axis=-1, mode="constant", cval=0.0)
     count = convolve1d(np.ones(weights.shape[-1]), kernel, mode="constant", cval=0.0)
     smoothed = total / count
-    return smoothed / smoothed.sum(axis=0, keepdims=True)
+    return smoothed / smoothed.sum(axis=-2, keepdims=True)
 
 
 def frame_relevance_weights(log_m, gamma, window=1):
@@ -135,14 +140,15 @@ def frame_relevance_weights(log_m, gamma, window=1):
     ----------
     log_m : ndarray of shape (n_frames, n_steps)
         ``log m(Σ̃_n^(j))`` from :func:`log_relevance`.
-    gamma : float
-        The exponent γ; ``γ < 0`` favours the frame with less variance, ``0`` is uniform.
+    gamma : float or ndarray of shape (n_gammas,)
+        The exponent γ; ``γ < 0`` favours the frame with less variance, ``0`` is uniform. An
+        array gives the weights of every γ at once.
     window : int, default=1
         Smoothing window (see :func:`smooth_frame_weights`).
 
     Returns
     -------
-    alpha : ndarray of shape (n_frames, n_steps)
+    alpha : ndarray of shape (n_frames, n_steps) or (n_gammas, n_frames, n_steps)
         Weights in (0, 1) (up to float underflow for very large ``|γ|``) summing to 1 per step.
 
     Examples
@@ -154,7 +160,8 @@ def frame_relevance_weights(log_m, gamma, window=1):
     array([[0.8, 0.2],
            [0.2, 0.8]])
     """
-    alpha = G.responsibilities(gamma * np.asarray(log_m, dtype=float), axis=0)
+    gamma = np.asarray(gamma, dtype=float)[..., None, None]
+    alpha = G.responsibilities(gamma * np.asarray(log_m, dtype=float), axis=-2)
     return smooth_frame_weights(alpha, window)
 
 
@@ -217,10 +224,75 @@ def weighted_trajectory_cost(y_true, y_pred, covariances, weighting="covariance"
     >>> weighted_trajectory_cost(y, e, cov, "none"), weighted_trajectory_cost(y, e, cov)
     (5.0, 3.25)
     """
-    sq_err = np.sum((np.asarray(y_true) - np.asarray(y_pred)) ** 2, axis=-1)  # (M, N)
+    return float(trajectory_costs(y_true, y_pred, covariances, weighting, normalize))
+
+
+def trajectory_costs(y_true, y_pred, covariances, weighting="covariance", normalize=True):
+    """:func:`weighted_trajectory_cost` of reproductions with leading axes ``(..., M, N, d)``.
+
+    Returns an array over the leading axes (the cost of every γ of a batch).
+    """
+    sq_err = np.sum((np.asarray(y_true) - np.asarray(y_pred)) ** 2, axis=-1)  # (..., M, N)
     if weighting == "none":
-        return float(np.sum(sq_err))
+        return np.sum(sq_err, axis=(-2, -1))
     eig = np.linalg.eigvalsh(covariances)
     norms = eig[..., -1] if weighting == "covariance" else 1.0 / eig[..., 0]
-    sigma = norms / norms.sum(axis=1, keepdims=True) if normalize else norms
-    return float(np.sum(sigma * sq_err))
+    sigma = norms / norms.sum(axis=-1, keepdims=True) if normalize else norms
+    return np.sum(sigma * sq_err, axis=(-2, -1))
+
+
+def gamma_grid_points(bounds, n=25):
+    """The coarse grid of the global γ search: both bounds, 0, and log-spaced ``|γ|`` between.
+
+    The weights of eq. (7) depend on γ through ``γ · log m``, so what matters is the scale of γ:
+    a grid even in ``log |γ|`` covers from ``|γ| = 10^-3`` (weights almost uniform) to the bound
+    (all-or-nothing weights) with as many points per decade everywhere, where an even grid over
+    ``[-125, 0]`` would put its first point at ``|γ| ≈ 5``, past most of the behaviour.
+
+    Parameters
+    ----------
+    bounds : tuple of float
+        ``(low, high)`` with ``low < high``, the search interval.
+    n : int, default=25
+        Number of points (at least 3). Where the interval holds both signs, each side gets a
+        share proportional to the decades it spans, and at least 2 points.
+
+    Returns
+    -------
+    gammas : ndarray of shape (about n,)
+        Sorted, unique points within ``bounds``: both bounds, 0 when it lies within them, and
+        log-spaced magnitudes from ``10^-3`` (or the bound nearer 0) to each bound.
+
+    Examples
+    --------
+    >>> from sklearn_tpgmr.relevance import gamma_grid_points
+    >>> [float(g) for g in gamma_grid_points((-125.0, 0.0), 7).round(3)]
+    [-125.0, -11.954, -1.143, -0.109, -0.01, -0.001, 0.0]
+    >>> gamma_grid_points((-1.0, 1.0), 7)
+    array([-1.   , -0.032, -0.001,  0.   ,  0.001,  0.032,  1.   ])
+    """
+    low, high = (float(b) for b in bounds)
+    if not low < high:
+        raise ValueError(f"bounds must be (low, high) with low < high; found {bounds!r}.")
+    if n < 3:
+        raise ValueError(f"n must be at least 3 (the bounds and a point between); found {n}.")
+    # Each side of 0 as an interval of magnitudes [inner, outer], with its sign.
+    sides = []
+    if low < 0:
+        sides.append((-1.0, max(-high, 0.0), -low))
+    if high > 0:
+        sides.append((1.0, max(low, 0.0), high))
+    points = [low, high]
+    if low < 0 < high:
+        points.append(0.0)
+    starts = [inner if inner > 0 else min(_GRID_MIN_ABS, outer) for _, inner, outer in sides]
+    outers = [outer for _, _, outer in sides]
+    decades = np.log10(np.divide(outers, starts))
+    # The points left for the sides: all but 0 where it is a point no side's grid reaches.
+    free = n - (1 if low <= 0 <= high else 0)
+    total = decades.sum()
+    for (sign, _, outer), start, span in zip(sides, starts, decades, strict=True):
+        share = free * span / total if total > 0 else free / len(sides)
+        count = max(2, int(round(share)))
+        points.extend(sign * np.geomspace(start, outer, count))
+    return np.unique(np.clip(points, low, high))

@@ -244,15 +244,33 @@ def _loo(model, data):
     return folds
 
 
-@pytest.mark.parametrize("fusion", ["gmr", "product"])
-def test_data02_auto_gamma_beats_tpgmr_by_15_percent(data02, fusion):
+@pytest.mark.parametrize("fusion, expected", [("gmr", 0.2144), ("product", 0.2096)])
+def test_data02_papers_search_beats_tpgmr_by_15_percent(data02, fusion, expected):
+    # The paper's bounded search alone (gamma_grid=0) ends on the bound -125 in most folds, a
+    # local minimum of the training cost that generalises well on this data set (the global
+    # search's figures are in test_data02_global_search_against_tpgmr).
     times = 0.1 * data02.times
     cv = LeaveOneOut()
     tp = -cross_val_score(TPGMR(times=times, fusion=fusion), data02.X, data02.frames, cv=cv)
-    alpha = -cross_val_score(
-        AlphaTPGMR(times=times, fusion=fusion, gamma="auto"), data02.X, data02.frames, cv=cv
-    )
+    model = AlphaTPGMR(times=times, fusion=fusion, gamma="auto", gamma_grid=0)
+    alpha = -cross_val_score(model, data02.X, data02.frames, cv=cv)
     assert alpha.mean() <= 0.85 * tp.mean()
+    assert alpha.mean() == pytest.approx(expected, abs=1e-4)
+
+
+@pytest.mark.parametrize("fusion, expected", [("gmr", 0.2551), ("product", 0.2678)])
+def test_data02_global_search_against_tpgmr(data02, fusion, expected):
+    # The default search finds the global minimum of the training cost (at |γ| < 1 in every
+    # fold), which generalises worse than the bound on Data02, though still better than
+    # TP-GMR. No γ whose training cost is at most that of γ = 0 does better in every fold:
+    # the best such γ per fold gives 0.2372 ("product") and 0.2272 ("gmr"), see the tuning page.
+    times = 0.1 * data02.times
+    cv = LeaveOneOut()
+    tp = -cross_val_score(TPGMR(times=times, fusion=fusion), data02.X, data02.frames, cv=cv)
+    model = AlphaTPGMR(times=times, fusion=fusion, gamma="auto")
+    alpha = -cross_val_score(model, data02.X, data02.frames, cv=cv)
+    assert alpha.mean() <= 0.9 * tp.mean()
+    assert alpha.mean() == pytest.approx(expected, abs=1e-4)
 
 
 def test_data02_authors_settings_reproduce_their_code(data02):

@@ -136,12 +136,13 @@ def test_alpha_tpgmr_with_a_given_gamma(reaching, queries, fusion):
 @pytest.mark.parametrize(
     "kw",
     [
-        {"fusion": "product"},
+        {"fusion": "product", "gamma_grid": 25},
         {
             "fusion": "gmr",
             "relevance": "norm",
             "cost_weighting": "precision",
             "smoothing_window": 1,
+            "gamma_grid": 0,
         },
     ],
 )
@@ -167,6 +168,24 @@ def test_alpha_tpgmr_auto_gamma_matches_the_reference(kw):
     # The reference's own search ends at the same γ up to its tolerance.
     ref_auto = R.fit_alpha_tpgmr(data.X, data.frames, data.times, xatol=1e-3, **kw)
     assert abs(ref_auto["gamma"] - model.gamma_) < 1e-3
+
+
+def test_separate_initial_regulariser_matches_pbdlib_style_reference(data02):
+    # PbDlib's time-slice initialisation adds 1e-4, its EM 1e-8 (the authors' αTP-GMR demo);
+    # times as recorded (0.01 ... 2), where the two regularisers differ in effect.
+    times = data02.times
+    kw = {"reg_covar": 1e-8}
+    model = TPGMR(times=times, reg_covar_init=1e-4, **kw).fit(data02.X, data02.frames)
+    ref = R.fit_tpgmm(data02.X, data02.frames, times, reg_covar_init=1e-4, **kw)
+    assert model.n_iter_ == ref["n_iter"]
+    assert_allclose(model.weights_, ref["weights"], rtol=0, atol=ATOL)
+    assert_allclose(model.means_, ref["means"], rtol=0, atol=ATOL)
+    assert_allclose(model.covariances_, ref["covariances"], rtol=0, atol=ATOL)
+    # One regulariser for both (the default) is another model: the test can tell them apart.
+    same = TPGMR(times=times, **kw).fit(data02.X, data02.frames)
+    assert np.abs(same.means_ - ref["means"]).max() > 1e-6
+    explicit = TPGMR(times=times, reg_covar_init=1e-8, **kw).fit(data02.X, data02.frames)
+    assert_allclose(explicit.means_, same.means_, rtol=0, atol=0)
 
 
 def test_pbdlib_data02_matches_the_reference(data02):

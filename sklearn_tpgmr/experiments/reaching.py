@@ -45,20 +45,25 @@ __all__ = [
 SETTINGS = {
     "pbdlib": {
         "description": "PbDlib's TP-GMR demo: time x 0.1, reg 1e-4, product fusion (eq. 3); "
-        "αTP-GMR with the determinant (eq. 7) and the normalised cost (eq. 10)",
+        "αTP-GMR with the determinant (eq. 7), the normalised cost (eq. 10) and the package's "
+        "global γ search (a coarse grid, then fminbnd)",
         "time_scale": 0.1,
         "reg_covar": 1e-4,
+        "reg_covar_init": 1e-4,
+        "gamma_grid": 25,
         "fusion": "product",
         "relevance": "det",
         "normalize_cost": True,
         "smoothing_window": 11,
     },
     "authors": {
-        "description": "the authors' released code: time as recorded, reg 1e-8, GMR in each "
-        "frame then product; αTP-GMR with the spectral norm, the raw-norm cost and α smoothed over "
-        "5 steps",
+        "description": "the authors' released code: time as recorded, reg 1e-4 at the "
+        "initialisation and 1e-8 in EM, GMR in each frame then product; αTP-GMR with the spectral "
+        "norm, the raw-norm cost, α smoothed over 5 steps and γ by fminbnd alone",
         "time_scale": 1.0,
         "reg_covar": 1e-8,
+        "reg_covar_init": 1e-4,
+        "gamma_grid": 0,
         "fusion": "gmr",
         "relevance": "norm",
         "normalize_cost": False,
@@ -101,14 +106,15 @@ def reaching_estimators(times, setting="authors", *, n_components=3):
     s = SETTINGS[setting]
     t = s["time_scale"] * np.asarray(times, dtype=float)
     common = {"n_components": n_components, "times": t, "reg_covar": s["reg_covar"]}
+    mixture = {"fusion": s["fusion"], "reg_covar_init": s["reg_covar_init"], **common}
     return {
-        "TP-GMR": TPGMR(fusion=s["fusion"], **common),
+        "TP-GMR": TPGMR(**mixture),
         "αTP-GMR": AlphaTPGMR(
-            fusion=s["fusion"],
+            gamma_grid=s["gamma_grid"],
             relevance=s["relevance"],
             normalize_cost=s["normalize_cost"],
             smoothing_window=s["smoothing_window"],
-            **common,
+            **mixture,
         ),
         # The PGMM's EM needs up to ~140 iterations on some leave-one-out folds of make_reaching.
         "mPGMM": MPGMM(task_parameters="position", max_iter=300, **common),
