@@ -268,7 +268,7 @@ def gamma_grid_points(bounds, n=25):
     >>> from sklearn_tpgmr.relevance import gamma_grid_points
     >>> [float(g) for g in gamma_grid_points((-125.0, 0.0), 7).round(3)]
     [-125.0, -11.954, -1.143, -0.109, -0.01, -0.001, 0.0]
-    >>> gamma_grid_points((-1.0, 1.0), 7)
+    >>> gamma_grid_points((-1.0, 1.0), 7).round(3)
     array([-1.   , -0.032, -0.001,  0.   ,  0.001,  0.032,  1.   ])
     """
     low, high = (float(b) for b in bounds)
