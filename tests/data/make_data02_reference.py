@@ -22,6 +22,10 @@ from sklearn_tpgmr.frames import from_pose, planar_rotation
 HERE = Path(__file__).resolve().parent
 DATA02 = HERE.parents[2] / "shared" / "data" / "pbdlib" / "Data02.mat"
 TIMES = 1e-3 * np.arange(1, 201)
+# The frozen αTP-GMR outputs are those of the paper's γ search (fminbnd alone), the only one
+# commit 4b801e1 had; since issue 14 the default search starts with a coarse grid (an intended,
+# documented change of results), and gamma_grid=0 is the frozen search.
+PAPER_SEARCH = {"gamma_grid": 0} if "gamma_grid" in AlphaTPGMR().get_params() else {}
 
 
 def queries(frames):
@@ -68,7 +72,7 @@ def compute(path=DATA02, order=None):
             out[f"tpgmr_{fusion}_one_mean"], out[f"tpgmr_{fusion}_one_cov"] = m.predict(
                 Q[:1], return_cov=True
             )
-            a = AlphaTPGMR(times=TIMES, fusion=fusion).fit(X, F)
+            a = AlphaTPGMR(times=TIMES, fusion=fusion, **PAPER_SEARCH).fit(X, F)
             out[f"alpha_{fusion}_gamma_"] = np.asarray(a.gamma_)
             out[f"alpha_{fusion}_mean"], out[f"alpha_{fusion}_cov"] = a.predict(Q, return_cov=True)
             out[f"alpha_{fusion}_one"] = a.predict(Q[:1])
@@ -83,13 +87,17 @@ def compute(path=DATA02, order=None):
                 out[f"mpgmm_{tp}_{key}"] = getattr(p, key)
             out[f"mpgmm_{tp}_mean"], out[f"mpgmm_{tp}_cov"] = p.predict(Q, return_cov=True)
         # Leave-one-out reproductions (the paper's protocol, the README's figures).
-        for name, cls in (("tpgmr", TPGMR), ("alpha", AlphaTPGMR), ("mpgmm", MPGMM)):
+        for name, model in (
+            ("tpgmr", TPGMR(times=TIMES)),
+            ("alpha", AlphaTPGMR(times=TIMES, **PAPER_SEARCH)),
+            ("mpgmm", MPGMM(times=TIMES)),
+        ):
             loo = []
             for i in range(X.shape[0]):
                 keep = np.flatnonzero(np.arange(X.shape[0]) != i)
-                if cls is MPGMM:
+                if name == "mpgmm":
                     keep = order(keep)
-                loo.append(cls(times=TIMES).fit(X[keep], F[keep]).predict(F[i : i + 1])[0])
+                loo.append(model.fit(X[keep], F[keep]).predict(F[i : i + 1])[0])
             out[f"loo_{name}"] = np.stack(loo)
         Xs, Fs = small_mpgmm_case()
         idx = order(np.arange(Xs.shape[0]))
