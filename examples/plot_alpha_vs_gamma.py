@@ -66,10 +66,11 @@ plt.show()
 # The paper's cost
 # ----------------
 # ``gamma="auto"`` reproduces every training demonstration from its own frames and minimises the
-# squared error weighted by the covariance of each generated point (eq. 8–10), by a bounded
-# golden-section search. Evaluating the same cost on a grid shows what the search does. Here the
-# cost has a single minimum; on other data it need not, and the search then finds a local one,
-# possibly on a bound.
+# squared error weighted by the covariance of each generated point (eq. 8–10): a coarse grid over
+# the scales of γ, then a bounded golden-section search around the best grid point. Evaluating
+# the same cost on a fine grid shows what the search does. Here the cost has a single minimum; on
+# other data it has several, which is why the search starts with a grid
+# (:ref:`sphx_glr_auto_examples_plot_gamma_search.py`).
 grid = np.linspace(-10.0, 0.0, 81)
 costs = []
 for gamma in grid:
@@ -87,7 +88,7 @@ ax.plot(
     "o",
     ms=4,
     color="tab:orange",
-    label="golden-section evaluations",
+    label="the search's evaluations",
 )
 ax.axvline(model.gamma_, color="tab:orange", ls="--", label=f"γ_ = {model.gamma_:.3f}")
 ax.set(xlabel="γ", ylabel="cost ℓ(γ)", title="the paper's variance-weighted cost")
