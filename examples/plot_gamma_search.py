@@ -1,7 +1,7 @@
 """
-=====================================================
+======================================================
 The γ search: a coarse grid, then a bounded refinement
-=====================================================
+======================================================
 
 ``AlphaTPGMR(gamma="auto")`` chooses γ by the paper's cost (eq. 8–10): the covariance-weighted
 squared error of the training demonstrations reproduced from their own frames. The paper
