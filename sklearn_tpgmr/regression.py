@@ -211,7 +211,11 @@ class TPGMR(
         self : TPGMR
             The fitted estimator.
         """
-        X = check_demos(X)
+        # C order, so that the sums (and the γ search's path through a flat cost) are the same
+        # whatever the order of the input arrays; subclasses (masked arrays) go to the checks.
+        X = np.ascontiguousarray(check_demos(X))
+        if type(frames) is np.ndarray:
+            frames = np.ascontiguousarray(frames)
         self._check_fit_data(X)
         frames, data = self._fit_mixture(X, frames)
         self._fitted_fusion_ = self.fusion  # the state below is this order's
