@@ -17,7 +17,9 @@ Cases (reaching data: d = 2, P = 2, K = 3, 200 steps, unless stated):
    MPGMM;
 6. large: 100 demonstrations x 1,000 steps, d = 7, P = 3, K = 8: fit, and 1,000 predictions;
 7. the speed-up of ``n_jobs=2``, and a Dask ``LocalCluster``, on the horticulture experiment
-   (``benchmarks/parallel.py``).
+   (``benchmarks/parallel.py``);
+8. linear quadratic tracking of 1,000 reproductions, both solution routes (rows LQ1, LQ2;
+   ``benchmarks/tracking.py``).
 
 New cases are functions registered with :func:`case`; ``--cases`` selects them by id.
 """
