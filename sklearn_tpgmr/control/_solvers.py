@@ -3,6 +3,7 @@
 import numpy as np
 
 from .. import _gaussian as G
+from .._blas import single_thread_blas
 from ._dynamics import _transfer
 
 # Memory budget of one chunk of queries in the batch route (its dense systems are the big part).
@@ -76,15 +77,18 @@ def _batch_solve(times, order, precision, info, r, x0):
     control = np.diag(np.tile(r, n_steps - 1))
     chunk = max(1, int(_BATCH_CHUNK_BYTES // (8 * 3 * m * m)))
     commands = np.empty((n_queries, n_steps - 1, n_dims))
-    for start in range(0, n_queries, chunk):  # chunks of queries bound the memory, not a hot loop
-        part = slice(start, start + chunk)
-        lam = precision[part, 1:]
-        W = np.swapaxes(G.cholesky(lam, "tracking precision"), -1, -2)
-        free = np.einsum("tj,qjd->qtd", Sx[0, 1:], x0[part])
-        residual = info[part, 1:] - np.einsum("qtde,qte->qtd", lam, free)  # Λ (mu - S_x x0)
-        rows = np.einsum("qtfe,ts->qtfse", W, S).reshape(-1, m, m)
-        H = np.swapaxes(rows, -1, -2) @ rows + control
-        g = np.einsum("ts,qtd->qsd", S, residual).reshape(-1, m, 1)
-        commands[part] = np.linalg.solve(H, g).reshape(-1, n_steps - 1, n_dims)
+    # One BLAS thread: many mid-sized factorisations gain nothing from BLAS's threads, and on a
+    # busy machine their waiting made the route five times slower (measured, 20 plans).
+    with single_thread_blas():
+        for start in range(0, n_queries, chunk):  # chunks of queries bound the memory
+            part = slice(start, start + chunk)
+            lam = precision[part, 1:]
+            W = np.swapaxes(G.cholesky(lam, "tracking precision"), -1, -2)
+            free = np.einsum("tj,qjd->qtd", Sx[0, 1:], x0[part])
+            residual = info[part, 1:] - np.einsum("qtde,qte->qtd", lam, free)  # Λ(mu - S_x x0)
+            rows = np.einsum("qtfe,ts->qtfse", W, S).reshape(-1, m, m)
+            H = np.swapaxes(rows, -1, -2) @ rows + control
+            g = np.einsum("ts,qtd->qsd", S, residual).reshape(-1, m, 1)
+            commands[part] = np.linalg.solve(H, g).reshape(-1, n_steps - 1, n_dims)
     states = np.einsum("kts,qsd->qtkd", Su, commands) + np.einsum("ktj,qjd->qtkd", Sx, x0)
     return states.reshape(n_queries, n_steps, order * n_dims), commands
