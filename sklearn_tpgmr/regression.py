@@ -14,7 +14,7 @@ import numbers
 
 import numpy as np
 from scipy.optimize import minimize_scalar
-from sklearn.base import BaseEstimator, _fit_context
+from sklearn.base import BaseEstimator, _fit_context, clone
 from sklearn.exceptions import NotFittedError
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
@@ -399,6 +399,12 @@ class AlphaTPGMR(TPGMR):
         its cost is never above that of γ = 0 (plain TP-GMR) when 0 lies within the bounds.
         ``0``: the paper's bounded search over the whole interval alone (MATLAB's ``fminbnd``,
         the authors' code), which finds one local minimum of a cost that often has several.
+    gamma_cost : {"training", "leave-one-out"}, default="training"
+        What ``gamma="auto"`` minimises. ``"training"``: the paper's cost, the training
+        demonstrations reproduced by the model fitted on all of them. ``"leave-one-out"``: the
+        same cost, each demonstration reproduced by the model (mixture and relevance) fitted
+        without it: an error on demonstrations the model has not seen, for one more fit per
+        demonstration (it needs at least 3).
     xatol : float, default=1e-4
         Absolute tolerance on γ of the golden-section search (MATLAB ``fminbnd``'s default).
     times : array-like of shape (n_steps,), default=None
@@ -500,6 +506,7 @@ class AlphaTPGMR(TPGMR):
         "cost_weighting": [StrOptions({"covariance", "precision", "none"})],
         "normalize_cost": ["boolean"],
         "gamma_grid": [Interval(numbers.Integral, 0, None, closed="left")],
+        "gamma_cost": [StrOptions({"training", "leave-one-out"})],
         "xatol": [Interval(numbers.Real, 0.0, None, closed="neither")],
     }
 
@@ -515,6 +522,7 @@ class AlphaTPGMR(TPGMR):
         cost_weighting="covariance",
         normalize_cost=True,
         gamma_grid=25,
+        gamma_cost="training",
         xatol=1e-4,
         times=None,
         fusion="product",
@@ -552,6 +560,7 @@ class AlphaTPGMR(TPGMR):
         self.cost_weighting = cost_weighting
         self.normalize_cost = normalize_cost
         self.gamma_grid = gamma_grid
+        self.gamma_cost = gamma_cost
         self.xatol = xatol
 
     def _check_fit_data(self, X):
@@ -577,6 +586,11 @@ class AlphaTPGMR(TPGMR):
             raise ValueError(
                 "gamma_grid must be 0 (the paper's bounded search alone) or at least 3 (the "
                 f"bounds and a point between); found {self.gamma_grid}."
+            )
+        if self.gamma == "auto" and self.gamma_cost == "leave-one-out" and X.shape[0] < 3:
+            raise ValueError(
+                "gamma_cost='leave-one-out' fits the model without each demonstration in turn, "
+                f"which needs at least 3 demonstrations; found {X.shape[0]}."
             )
         if X.shape[0] < 2:
             raise ValueError(
@@ -612,7 +626,7 @@ class AlphaTPGMR(TPGMR):
         ``gamma_grid=0`` is the paper's search alone (MATLAB's ``fminbnd`` over the bounds).
         Returns γ and every evaluation in order.
         """
-        cost = _GammaCost(self, X, frames)
+        cost = (_GammaCost if self.gamma_cost == "training" else _LeaveOneOutCost)(self, X, frames)
         bounds = tuple(float(b) for b in self.gamma_bounds)
         if not self.gamma_grid:
             result = minimize_scalar(
@@ -636,26 +650,11 @@ class AlphaTPGMR(TPGMR):
         return self.n_frames_in_ * alpha.T
 
 
-class _GammaCost:
-    """The γ cost of a fitted αTP-GMR on its training demonstrations, recording every call.
+class _CostRecord:
+    """A γ cost (``evaluate``, over an array of γ) that records every evaluation, in order."""
 
-    The training frames move the local models once; each γ (or batch of γ) only re-fuses them.
-    """
-
-    # Doubles that the temporaries of one batch of γ may hold (1 MB): the fusion is bound by
-    # memory traffic, so a batch pays only while it stays about cache-sized.
-    _BATCH_DOUBLES = 2**17
-
-    def __init__(self, model, X, frames):
-        self.model, self.X = model, X
-        self.kernel = FUSIONS[model.fusion]
-        self.state = model._reproduction_
-        self.moved = self.kernel.move(self.state, *frame_maps(frames))
-        K, P, D = model.means_.shape
-        per_gamma = X.shape[0] * self.kernel.doubles_per_query(
-            K, P, D, X.shape[1], True, frames.ndim == 5
-        )
-        self.batch_size = max(1, self._BATCH_DOUBLES // per_gamma)
+    def __init__(self, verbose):
+        self.verbose = verbose
         self.gammas, self.costs = [], []
 
     def __call__(self, gamma):
@@ -667,9 +666,36 @@ class _GammaCost:
         for gamma, value in zip(gammas, out, strict=True):
             self.gammas.append(float(gamma))
             self.costs.append(float(value))
-            if self.model.verbose:
+            if self.verbose:
                 print(f"gamma {gamma:.6g}: cost {value:.6g}")
         return out
+
+    def search(self):
+        """Every evaluation so far, in order: ``{"gamma": ndarray, "cost": ndarray}``."""
+        return {"gamma": np.asarray(self.gammas), "cost": np.asarray(self.costs)}
+
+
+class _GammaCost(_CostRecord):
+    """The γ cost of a fitted αTP-GMR on demonstrations ``X`` (its training ones, or held out).
+
+    The training frames move the local models once; each γ (or batch of γ) only re-fuses them.
+    """
+
+    # Doubles that the temporaries of one batch of γ may hold (1 MB): the fusion is bound by
+    # memory traffic, so a batch pays only while it stays about cache-sized.
+    _BATCH_DOUBLES = 2**17
+
+    def __init__(self, model, X, frames):
+        super().__init__(model.verbose)
+        self.model, self.X = model, X
+        self.kernel = FUSIONS[model.fusion]
+        self.state = model._reproduction_
+        self.moved = self.kernel.move(self.state, *frame_maps(frames))
+        K, P, D = model.means_.shape
+        per_gamma = X.shape[0] * self.kernel.doubles_per_query(
+            K, P, D, X.shape[1], True, frames.ndim == 5
+        )
+        self.batch_size = max(1, self._BATCH_DOUBLES // per_gamma)
 
     def evaluate(self, gammas):
         """Costs of every γ in ``gammas``, fused ``batch_size`` at a time."""
@@ -694,6 +720,18 @@ class _GammaCost:
             )
         return out
 
-    def search(self):
-        """Every evaluation so far, in order: ``{"gamma": ndarray, "cost": ndarray}``."""
-        return {"gamma": np.asarray(self.gammas), "cost": np.asarray(self.costs)}
+
+class _LeaveOneOutCost(_CostRecord):
+    """The γ cost of each demonstration reproduced by the model fitted without it, summed."""
+
+    def __init__(self, model, X, frames):
+        super().__init__(model.verbose)
+        self.folds = []
+        for m in range(X.shape[0]):
+            keep = np.arange(X.shape[0]) != m
+            fold = clone(model).set_params(gamma=0.0, verbose=0).fit(X[keep], frames[keep])
+            self.folds.append(_GammaCost(fold, X[~keep], frames[~keep]))
+
+    def evaluate(self, gammas):
+        """Summed held-out costs of every γ in ``gammas``."""
+        return sum(fold.evaluate(gammas) for fold in self.folds)

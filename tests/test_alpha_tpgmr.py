@@ -263,7 +263,8 @@ def test_data02_global_search_against_tpgmr(data02, fusion, expected):
     # The default search finds the global minimum of the training cost (at |γ| < 1 in every
     # fold), which generalises worse than the bound on Data02, though still better than
     # TP-GMR. No γ whose training cost is at most that of γ = 0 does better in every fold:
-    # the best such γ per fold gives 0.2372 ("product") and 0.2272 ("gmr"), see the tuning page.
+    # the best such γ per fold gives 0.2372 ("product") and 0.2272 ("gmr"), see the tuning page
+    # (gamma_cost="leave-one-out" does better: tests/test_gamma_search.py).
     times = 0.1 * data02.times
     cv = LeaveOneOut()
     tp = -cross_val_score(TPGMR(times=times, fusion=fusion), data02.X, data02.frames, cv=cv)

@@ -180,3 +180,42 @@ def test_the_papers_search_alone_can_cost_more_than_plain_tpgmr():
     plain = AlphaTPGMR(gamma=0.0).fit(X, frames)
     assert paper.gamma_ < -100.0
     assert _cost(paper, X, frames) > 2.0 * _cost(plain, X, frames)
+
+
+# -- the leave-one-out cost ------------------------------------------------------------------------
+def test_leave_one_out_cost_is_each_demo_reproduced_without_it():
+    data = make_reaching(n_demos=4, n_steps=60, random_state=1)
+    X, frames = data.X, data.frames
+    model = AlphaTPGMR(gamma_cost="leave-one-out").fit(X, frames)
+    search = model.gamma_search_
+    # Independently, through the public API: fit without demonstration m at a fixed γ,
+    # reproduce m from its frames, the paper's cost of that one reproduction; summed over m.
+    for index in (0, 7, 24, len(search["gamma"]) - 1):
+        gamma = search["gamma"][index]
+        total = 0.0
+        for m in range(len(X)):
+            keep = np.arange(len(X)) != m
+            fold = AlphaTPGMR(gamma=gamma).fit(X[keep], frames[keep])
+            total += _cost(fold, X[~keep], frames[~keep])
+        assert search["cost"][index] == pytest.approx(total, rel=1e-10)
+    zero = np.flatnonzero(search["gamma"] == 0.0)
+    assert search["cost"].min() <= search["cost"][zero[0]]
+    assert model.gamma_ == search["gamma"][np.argmin(search["cost"])]
+
+
+def test_leave_one_out_cost_needs_three_demonstrations():
+    data = make_reaching(n_demos=2, n_steps=40, random_state=0)
+    with pytest.raises(ValueError, match="gamma_cost='leave-one-out' .* at least 3"):
+        AlphaTPGMR(gamma_cost="leave-one-out").fit(data.X, data.frames)
+
+
+@pytest.mark.parametrize("fusion, expected", [("product", 0.2070), ("gmr", 0.2172)])
+def test_data02_leave_one_out_cost(fusion, expected):
+    # On Data02 the γ that generalises lies far from the training cost's global minimum; the
+    # held-out cost finds it (the tuning page): "product" below the paper's search's 0.2096.
+    X, frames, times = _data_set("Data02")
+    tp = _loo_rmse(TPGMR(times=times, fusion=fusion), X, frames)
+    model = AlphaTPGMR(times=times, fusion=fusion, gamma_cost="leave-one-out")
+    alpha = _loo_rmse(model, X, frames)
+    assert alpha == pytest.approx(expected, abs=1e-4)
+    assert alpha <= 0.75 * tp
