@@ -23,6 +23,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from . import metrics
 from ._validation import N_JOBS
+from .relevance import gamma_grid_points
 
 __all__ = [
     "GoldenSectionSearchCV",
@@ -182,49 +183,6 @@ def _is_integer_parameter(estimator, name):
     return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
-def search_grid(low, high, n_points):
-    """A coarse grid over ``[low, high]`` that covers the scales a parameter acts on.
-
-    An interval that contains or touches 0 gets both bounds, 0 and log-spaced magnitudes from
-    ``1e-3`` (or ``1e-3`` of the largest bound, if smaller) to each bound, the points shared
-    between the two sides in proportion to their decades; an interval of one sign spanning a
-    factor of 10 or more is log-spaced; any other is evenly spaced.
-
-    Parameters
-    ----------
-    low, high : float
-        The interval, ``low < high``.
-    n_points : int
-        Number of points (at least 3).
-
-    Returns
-    -------
-    grid : ndarray of shape (n_points,)
-        Increasing, with both bounds.
-
-    Examples
-    --------
-    >>> from sklearn_tpgmr.model_selection import search_grid
-    >>> search_grid(-100.0, 0.0, 7).round(3).tolist()
-    [-100.0, -10.0, -1.0, -0.1, -0.01, -0.001, 0.0]
-    >>> search_grid(1e-5, 1e-3, 3).tolist()
-    [1e-05, 0.0001, 0.001]
-    """
-    if n_points < 3:
-        raise ValueError(f"a search grid needs at least 3 points; found {n_points}.")
-    if low > 0 or high < 0:
-        if high / low >= 10:  # one sign, several decades: log-spaced
-            return np.sign(low) * np.geomspace(abs(low), abs(high), n_points)
-        return np.linspace(low, high, n_points)
-    tiny = min(1e-3, 1e-3 * max(-low, high))
-    decades = np.log10(np.maximum([-low, high], tiny) / tiny)  # 0 for a side at 0
-    below = int(np.round((n_points - 1) * decades[0] / decades.sum()))
-    above = n_points - 1 - below
-    negative = -np.geomspace(-low, tiny, below) if below else []
-    positive = np.geomspace(tiny, high, above) if above else []
-    return np.concatenate([negative, [0.0], positive])
-
-
 class GoldenSectionSearchCV(BaseSearchCV):
     """Bounded golden-section search of one continuous hyper-parameter by cross-validation.
 
@@ -236,10 +194,11 @@ class GoldenSectionSearchCV(BaseSearchCV):
     ``cv_results_`` work as there, and each value's folds run through joblib (``n_jobs``).
 
     Where the score is not unimodal in the parameter the plain search finds a local optimum,
-    possibly on a bound. ``grid > 0`` first evaluates a coarse grid (:func:`search_grid`: both
-    bounds, and log-spaced magnitudes where the interval spans decades or contains 0), all its
-    values at once, then refines inside the bracket around the best grid value; the best value
-    evaluated is never worse than the best grid value.
+    possibly on a bound. ``grid > 0`` first evaluates a coarse grid, the one of
+    ``AlphaTPGMR(gamma="auto")`` (:func:`~sklearn_tpgmr.relevance.gamma_grid_points`: both
+    bounds, 0 if inside, and log-spaced magnitudes from 1e-3 or the inner bound to each outer
+    bound), all its values at once, then refines with the bounded search between the best grid
+    value's neighbours; the best value evaluated is never worse than the best grid value.
 
     The search is over real numbers. For a parameter that takes integers only (read from the
     estimator's parameter constraints, e.g. ``n_components``), the proposals are rounded to the
@@ -498,7 +457,7 @@ class GoldenSectionSearchCV(BaseSearchCV):
 
         xatol = max(self.xatol, 0.5) if self._integer else self.xatol
         if self.grid:
-            points = search_grid(low, high, self.grid)
+            points = gamma_grid_points((low, high), self.grid)
             values = list(dict.fromkeys(value_of(x) for x in points))
             grid_scores = np.nan_to_num(evaluate(values), nan=-np.inf)
             best = int(np.argmax(grid_scores))

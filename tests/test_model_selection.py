@@ -26,8 +26,8 @@ from sklearn_tpgmr.model_selection import (
     neg_end_point_error_scorer,
     neg_mean_euclidean_error_scorer,
     neg_trajectory_rmse_scorer,
-    search_grid,
 )
+from sklearn_tpgmr.relevance import gamma_grid_points
 
 
 @pytest.fixture(scope="module")
@@ -326,17 +326,6 @@ def test_integer_parameter_is_searched_over_rounded_values(six):
         GoldenSectionSearchCV(TPGMR(), "n_components", (1.2, 1.8), cv=3).fit(six.X, six.frames)
 
 
-def test_search_grid_covers_the_scales():
-    grid = search_grid(-125.0, 0.0, 25)
-    assert grid.shape == (25,) and grid[0] == -125.0 and grid[-1] == 0.0
-    assert np.all(np.diff(grid) > 0) and grid[-2] == pytest.approx(-1e-3)
-    two_sided = search_grid(-10.0, 10.0, 9)
-    assert 0.0 in two_sided and two_sided[0] == -10.0 and two_sided[-1] == 10.0
-    np.testing.assert_allclose(search_grid(1.0, 3.0, 5), [1.0, 1.5, 2.0, 2.5, 3.0])
-    with pytest.raises(ValueError, match="at least 3 points"):
-        search_grid(0.0, 1.0, 2)
-
-
 def test_grid_then_refine_finds_the_global_optimum_the_plain_search_misses(six):
     # A score with a shallow local optimum near the lower bound and the global one near -0.3.
     def bimodal(estimator, X, frames):
@@ -351,4 +340,5 @@ def test_grid_then_refine_finds_the_global_optimum_the_plain_search_misses(six):
     assert plain.best_params_["gamma"] < -50.0
     assert gridded.best_params_["gamma"] == pytest.approx(-0.3, abs=2e-3)
     tried = gridded.cv_results_["param_gamma"].data.astype(float)
-    np.testing.assert_array_equal(tried[:25], search_grid(-125.0, 0.0, 25))  # grid first, in order
+    grid = gamma_grid_points((-125.0, 0.0), 25)
+    np.testing.assert_array_equal(tried[: len(grid)], grid)  # the grid first, in order
