@@ -36,25 +36,31 @@ __all__ = [
 
 
 class _TrajectoryScorer:
-    """``scorer(estimator, X, frames)`` = sign · metric(X, estimator.predict(frames))."""
+    """``scorer(estimator, X, frames)`` = sign · metric(X, estimator.predict(frames)).
 
-    def __init__(self, metric, sign, kwargs):
+    With ``features``, both are restricted to those state features first.
+    """
+
+    def __init__(self, metric, sign, kwargs, features=None):
         self.metric = metric
         self.sign = sign
         self.kwargs = kwargs
+        self.features = features
 
     def __call__(self, estimator, X, frames):
-        return self.sign * float(
-            self.metric(np.asarray(X), estimator.predict(frames), **self.kwargs)
-        )
+        y_true, y_pred = np.asarray(X), estimator.predict(frames)
+        if self.features is not None:
+            y_true, y_pred = y_true[..., self.features], y_pred[..., self.features]
+        return self.sign * float(self.metric(y_true, y_pred, **self.kwargs))
 
     def __repr__(self):
         name = getattr(self.metric, "__name__", repr(self.metric))
         sign = "" if self.sign > 0 else ", greater_is_better=False"
-        return f"make_trajectory_scorer({name}{sign})"
+        features = "" if self.features is None else f", features={list(self.features)}"
+        return f"make_trajectory_scorer({name}{sign}{features})"
 
 
-def make_trajectory_scorer(metric, *, greater_is_better=False, **kwargs):
+def make_trajectory_scorer(metric, *, greater_is_better=False, features=None, **kwargs):
     """Make a scorer from a trajectory metric ``metric(y_true, y_pred, **kwargs)``.
 
     The scorer is a callable ``(estimator, X, frames)`` that reproduces ``X`` from ``frames`` with
@@ -67,6 +73,10 @@ def make_trajectory_scorer(metric, *, greater_is_better=False, **kwargs):
         ``metric(y_true, y_pred, **kwargs) -> float`` over arrays ``(n, n_steps, d)``.
     greater_is_better : bool, default=False
         Whether the metric is a score (True) or an error (False, negated).
+    features : array-like of int, default=None
+        The state features the metric compares (``None``: every feature). On Sawyer states
+        ``[x, y, z, rx, ry, rz, hand]``, pass the adapter's ``score_features()`` (positions and
+        hand) so that a distance never adds radians to metres.
     **kwargs
         Passed to ``metric``.
 
@@ -89,10 +99,19 @@ def make_trajectory_scorer(metric, *, greater_is_better=False, **kwargs):
     """
     if not callable(metric):
         raise TypeError(f"metric must be callable; found {type(metric).__name__}.")
-    return _TrajectoryScorer(metric, 1.0 if greater_is_better else -1.0, kwargs)
+    if features is not None:
+        features = np.asarray(features)
+        if features.ndim != 1 or features.size == 0 or features.dtype.kind not in "iu":
+            raise ValueError(
+                f"features must be a non-empty 1-D sequence of feature indices; found {features!r}."
+            )
+        features = features.tolist()  # plain ints: the scorer pickles and persists as it is
+    return _TrajectoryScorer(metric, 1.0 if greater_is_better else -1.0, kwargs, features)
 
 
-#: Negative trajectory RMSE (the default ``score`` of the package's regressors).
+#: Negative trajectory RMSE over every feature (the default ``score`` of the package's
+#: regressors); for Sawyer states prefer ``make_trajectory_scorer(trajectory_rmse,
+#: features=adapter.score_features())``, which leaves out the rotation vectors.
 neg_trajectory_rmse_scorer = make_trajectory_scorer(metrics.trajectory_rmse)
 #: Negative mean Euclidean error (the paper's Table I figure).
 neg_mean_euclidean_error_scorer = make_trajectory_scorer(metrics.mean_euclidean_error)

@@ -204,3 +204,13 @@ def test_help_shows_every_default():
         ).stdout
         for d in defaults:
             assert d in text, (command, d)
+
+
+def test_horticulture_reports_progress_per_participant():
+    from sklearn_tpgmr.experiments.horticulture import run_horticulture
+
+    said = []
+    study = make_horticulture(n_participants=2, random_state=0)
+    run_horticulture(study, n_steps=40, progress=said.append)
+    assert said[0].startswith("fitting TP-GMR, αTP-GMR for 2 participants")
+    assert [s.split(":")[0] for s in said[1:]] == ["[1/2] participant 0", "[2/2] participant 1"]

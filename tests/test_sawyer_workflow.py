@@ -459,3 +459,26 @@ def test_composite_score_compares_positions_and_hand_not_radians():
     assert model.score(study.recordings[0], frames) == pytest.approx(expected.mean(), rel=1e-12)
     no_hand = SawyerTrajectoryAdapter(hand=None)
     assert no_hand.score_features().tolist() == [0, 1, 2]
+
+
+def test_trajectory_scorers_say_which_features_they_compare():
+    from sklearn_tpgmr.datasets import make_horticulture
+    from sklearn_tpgmr.metrics import trajectory_rmse
+    from sklearn_tpgmr.model_selection import make_trajectory_scorer, neg_trajectory_rmse_scorer
+
+    study = make_horticulture(n_participants=1, random_state=0)
+    adapter = SawyerTrajectoryAdapter(n_steps=40, position_scale=100.0)
+    states = adapter.fit_transform(study.recordings[0])
+    frames = adapter.frames_for(study.targets[0], study.bucket, study.home)
+    model = TPGMR(n_components=3).fit(states, frames)
+    scorer = make_trajectory_scorer(trajectory_rmse, features=adapter.score_features())
+    assert repr(scorer) == (
+        "make_trajectory_scorer(trajectory_rmse, greater_is_better=False, features=[0, 1, 2, 6])"
+    )
+    keep = [0, 1, 2, 6]
+    predicted = model.predict(frames)
+    per_demo = np.sqrt(np.mean(np.sum((states[..., keep] - predicted[..., keep]) ** 2, -1), -1))
+    assert scorer(model, states, frames) == pytest.approx(-per_demo.mean(), rel=1e-12)
+    assert scorer(model, states, frames) != neg_trajectory_rmse_scorer(model, states, frames)
+    with pytest.raises(ValueError, match="features must be"):
+        make_trajectory_scorer(trajectory_rmse, features=[0.5])

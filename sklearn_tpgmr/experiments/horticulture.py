@@ -7,6 +7,8 @@ plant, bucket). The paired errors are tested with Anderson–Darling (normality 
 and the Wilcoxon signed-rank test, as in the paper.
 """
 
+import time
+
 import numpy as np
 from joblib import Parallel, delayed, parallel_config
 from scipy import stats
@@ -165,12 +167,17 @@ def run_horticulture(
     # Each task gets its participant's recordings and only the tray, bucket and home, not the
     # whole study: tasks are pickled to workers (processes, Dask) one by one.
     scene = Bunch(tray=study.tray, bucket=study.bucket, home=study.home)
-    per_participant = Parallel(n_jobs=n_jobs)(
+    tasks = Parallel(n_jobs=n_jobs, return_as="generator")(
         delayed(_participant)(
             study.recordings[p], np.asarray(study.targets[p]), scene, models, adapter
         )
         for p in range(n)
     )
+    per_participant, start = [], time.perf_counter()
+    for p, result in enumerate(tasks, start=1):  # in order, as each participant completes
+        per_participant.append(result)
+        if progress is not None:
+            progress(f"[{p}/{n}] participant {p - 1}: done, {time.perf_counter() - start:.1f} s")
     errors = {name: np.stack([e[name] for e in per_participant]) for name in models}
     first, second = models
     a, b = errors[first][..., 1].ravel(), errors[second][..., 1].ravel()
