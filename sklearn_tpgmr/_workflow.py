@@ -26,6 +26,7 @@ import numpy as np
 _HAND_SUFFIX = ".hand.csv"
 _UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
 _METHODS = {"tpgmr": "TP-GMR", "alpha": "αTP-GMR", "mpgmm": "mPGMM"}
+_QUATERNION = ("qx", "qy", "qz", "qw")
 
 
 class UsageError(Exception):
@@ -81,38 +82,44 @@ def _float(text, where):
     return value
 
 
-def read_object_poses(path):
-    """``({recording: {object: (position (3,), quaternion (4,) or None)}}, object names)``."""
+def _object_rows(path):
+    """``[(line, row dict)]`` of an object-pose CSV, its columns checked."""
     path = Path(path)
     if not path.is_file():
         raise UsageError(f"{path}: no such file.")
     with open(path, newline="", encoding="utf-8-sig") as handle:
         rows = [(k + 2, r) for k, r in enumerate(csv.DictReader(handle))]
-        header = [] if not rows else list(rows[0][1])
-    needed = ["recording", "object", "x", "y", "z"]
-    missing = [c for c in needed if c not in header]
+    header = [] if not rows else list(rows[0][1])
+    missing = [c for c in ("recording", "object", "x", "y", "z") if c not in header]
     if not rows or missing:
         raise UsageError(
             f"{path}: an object-pose CSV needs the columns recording,object,x,y,z (and "
-            f"optionally qx,qy,qz,qw); "
+            "optionally qx,qy,qz,qw); "
             + (f"missing {', '.join(missing)}." if rows else "it has no rows.")
         )
-    oriented = all(c in header for c in ("qx", "qy", "qz", "qw"))
+    return rows, all(c in header for c in _QUATERNION)
+
+
+def _object_pose(row, where, oriented):
+    p = np.array([_float(row[c], f"{where}, column {c!r}") for c in "xyz"])
+    if not oriented:
+        return p, None
+    q = np.array([_float(row[c], f"{where}, column {c!r}") for c in _QUATERNION])
+    if np.linalg.norm(q) < 1e-6:
+        raise UsageError(f"{where}: the quaternion is zero.")
+    return p, q
+
+
+def read_object_poses(path):
+    """``({recording: {object: (position (3,), quaternion (4,) or None)}}, object names)``."""
+    rows, oriented = _object_rows(path)
     poses, objects = {}, []
     for line, row in rows:
         where = f"{path}, line {line}"
-        p = np.array([_float(row[c], f"{where}, column {c!r}") for c in "xyz"])
-        q = None
-        if oriented:
-            q = np.array(
-                [_float(row[c], f"{where}, column {c!r}") for c in ("qx", "qy", "qz", "qw")]
-            )
-            if np.linalg.norm(q) < 1e-6:
-                raise UsageError(f"{where}: the quaternion is zero.")
         name, obj = row["recording"].strip(), row["object"].strip()
         if obj in poses.setdefault(name, {}):
             raise UsageError(f"{where}: object {obj!r} of {name!r} given twice.")
-        poses[name][obj] = (p, q)
+        poses[name][obj] = _object_pose(row, where, oriented)
         if obj not in objects:
             objects.append(obj)
     absent = {n: [o for o in objects if o not in objs] for n, objs in poses.items()}
@@ -246,27 +253,59 @@ def _preview(poses, names, frames_xyz, path):
     plt.close(fig)
 
 
-def run_predict(args):
+def _load_model(path):
     from .persistence import load
 
+    if not Path(path).is_file():
+        raise UsageError(f"{path}: no such model file.")
+    try:
+        model = load(path)
+    except Exception as exc:  # skops, zip and untrusted-type errors: say which file
+        raise UsageError(f"{path}: not a model file this package can load ({exc}).") from None
+    if getattr(model, "frame_names_", None) is None:
+        raise UsageError(f"{path}: not written by 'python -m sklearn_tpgmr fit'.")
+    return model
+
+
+def _write_outputs(adapter, states, names, origins, args, folder):
+    """Replay CSVs (and the preview) into ``folder``; the workspace warnings printed."""
+    start = None if args.start is None else _start(args.start)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        poses = adapter.inverse_transform(
+            states,
+            path=[folder / f"{n}.csv" for n in names],
+            start=start,
+            blend_steps=args.blend_steps,
+        )
+    for w in caught:
+        _say(f"warning: {w.message}")
+    if not args.no_preview:
+        _preview(poses, names, origins, folder / "preview.png")
+
+
+def _move_into_place(tmp, out):
+    if out.is_dir():  # --force
+        shutil.rmtree(out)
+    elif out.exists():
+        out.unlink()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    shutil.move(tmp, out)
+
+
+def run_predict(args):
     start = time.perf_counter()
     out = Path(args.out)
     if out.exists() and not args.force:
         raise UsageError(f"--out: {out} exists; pass --force to replace it.")
-    if not Path(args.model).is_file():
-        raise UsageError(f"{args.model}: no such model file.")
-    try:
-        model = load(args.model)
-    except Exception as exc:  # skops, zip and untrusted-type errors: say which file
-        raise UsageError(f"{args.model}: not a model file this package can load ({exc}).") from None
-    objects = getattr(model, "frame_names_", None)
-    if objects is None:
-        raise UsageError(f"{args.model}: not written by 'python -m sklearn_tpgmr fit'.")
+    if args.start is not None:
+        _start(args.start)  # checked before any work
+    model = _load_model(args.model)
+    objects = model.frame_names_
     poses, given = read_object_poses(args.objects)
     extra = [o for o in given if o not in objects]
     if extra:
         raise UsageError(f"--objects: the model knows no object {', '.join(extra)}.")
-    start_pose = None if args.start is None else _start(args.start)
     adapter = model.transformer_
     adapter.set_params(
         hand_output=args.hand_output,
@@ -274,32 +313,15 @@ def run_predict(args):
         table_height=args.table_height,
     )
     names = list(poses)
-    frames = _frames(adapter, poses, names, objects)
     _say(f"[predict] {len(names)} situations, frames {', '.join(objects)} ...")
-    states = model.predict_states(frames)
+    states = model.predict_states(_frames(adapter, poses, names, objects))
+    origins = np.array([[poses[n][o][0] for o in objects] for n in names])
     # Everything is written to a temporary folder, moved into place when complete.
     parent = out.parent if out.parent.is_dir() else None
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            poses_out = adapter.inverse_transform(
-                states,
-                path=[tmp / f"{n}.csv" for n in names],
-                start=start_pose,
-                blend_steps=args.blend_steps,
-            )
-        for w in caught:
-            _say(f"warning: {w.message}")
-        if not args.no_preview:
-            origins = np.array([[poses[n][o][0] for o in objects] for n in names])
-            _preview(poses_out, names, origins, tmp / "preview.png")
-        if out.is_dir():  # --force
-            shutil.rmtree(out)
-        elif out.exists():
-            out.unlink()
-        out.parent.mkdir(parents=True, exist_ok=True)
-        shutil.move(tmp, out)
+        _write_outputs(adapter, states, names, origins, args, tmp)
+        _move_into_place(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

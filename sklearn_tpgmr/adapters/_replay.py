@@ -5,6 +5,7 @@ workspace check, and the replay CSV: fixed precisions that a controller reads (�
 1e-9 quaternions), files written only where nothing would be lost.
 """
 
+import numbers
 import os
 import tempfile
 import warnings
@@ -13,8 +14,10 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 from sklearn.utils import Bunch
+from sklearn.utils.validation import check_is_fitted
 
 from ._raw import fail, is_path
+from .rotations import quaternions_from_rotvec
 
 #: Columns of the replay CSV and their formats: time in ns, positions in µm (for metres),
 #: quaternions to 1e-9, the hand to 1e-6 (or the 0 / 1 command when thresholded), velocities
@@ -104,23 +107,28 @@ def workspace_message(report, margin, table_height):
     )
 
 
-def replay_files(path, n, *, protected=(), overwrite=False):
-    """The files ``n`` trajectories go to, refusing to lose anything without ``overwrite``."""
-    if is_path(path):
-        target = Path(path)
-        if target.suffix == ".csv" and n == 1:
-            files = [target]
-        elif target.suffix == ".csv":
-            raise ValueError(
-                f"path is one file ({target}) for {n} trajectories; give a directory or a list "
-                "of file names."
-            )
-        else:
-            files = [target / f"demo_{m:03d}.csv" for m in range(n)]
-    else:
+def _destinations(path, n):
+    """The file of each of ``n`` trajectories: ``path`` itself (one ``.csv``), files
+    ``demo_000.csv``, ... in the directory ``path``, or the files ``path`` lists."""
+    if not is_path(path):
         files = [Path(p) for p in path]
         if len(files) != n:
             raise ValueError(f"path lists {len(files)} files for {n} trajectories.")
+        return files
+    target = Path(path)
+    if target.suffix != ".csv":
+        return [target / f"demo_{m:03d}.csv" for m in range(n)]
+    if n != 1:
+        raise ValueError(
+            f"path is one file ({target}) for {n} trajectories; give a directory or a list "
+            "of file names."
+        )
+    return [target]
+
+
+def replay_files(path, n, *, protected=(), overwrite=False):
+    """The files ``n`` trajectories go to, refusing to lose anything without ``overwrite``."""
+    files = _destinations(path, n)
     resolved = [f.resolve() for f in files]
     if len(set(resolved)) != len(resolved):
         dup = next(f for k, f in enumerate(files) if resolved[k] in resolved[:k])
@@ -160,3 +168,181 @@ def warn_or_raise(message, strict, source="inverse_transform"):
     if strict:
         raise fail(source, message)
     warnings.warn(f"{source}: {message}", stacklevel=4)
+
+
+class ReplayMixin:
+    """The way back to the robot of :class:`~sklearn_tpgmr.adapters.SawyerTrajectoryAdapter`:
+    states to poses (``inverse_transform``), the workspace check, the replay files."""
+
+    def _check_states(self, X):
+        S = np.asarray(X, dtype=float)
+        single = S.ndim == 2
+        S = S[None] if single else S
+        names = "[x, y, z, rx, ry, rz" + ("]" if self.hand is None else ", hand]")
+        if S.ndim != 3 or S.shape[-1] != self._n_features:
+            raise ValueError(
+                f"X must be state trajectories of shape (n_trajectories, n_steps, "
+                f"{self._n_features}) {names}; found shape {np.shape(X)}."
+            )
+        if not np.all(np.isfinite(S)):
+            raise ValueError("X must be finite; found NaN or inf.")
+        return S, single
+
+    def _check_start(self, start, blend_steps, n_steps):
+        start = np.asarray(start, dtype=float).reshape(-1)
+        if start.shape not in ((3,), (7,)) or not np.all(np.isfinite(start)):
+            raise ValueError(
+                "start must be the robot's current pose, a position (3,) or a position and a "
+                f"quaternion x, y, z, w (7,), finite; found {start.shape}."
+            )
+        if start.shape == (7,) and np.linalg.norm(start[3:]) < 1e-6:
+            raise ValueError("start's quaternion must not be zero.")
+        n_blend = max(n_steps // 10, 1) if blend_steps is None else blend_steps
+        if isinstance(n_blend, bool) or not isinstance(n_blend, numbers.Integral) or n_blend < 1:
+            raise ValueError(f"blend_steps must be an int >= 1; found {blend_steps!r}.")
+        return start, int(n_blend)
+
+    def inverse_transform(
+        self, X, *, path=None, velocities=None, start=None, blend_steps=None, overwrite=False
+    ):
+        """Turn state trajectories back into poses, optionally written as replay CSVs.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_trajectories, n_steps, 7) or (n_steps, 7)
+            State trajectories, e.g. a model's ``predict`` output.
+        path : str, path-like or sequence of them, default=None
+            Where to write the poses as plain CSVs (``time,x,y,z,qx,qy,qz,qw,hand``, ready to
+            replay, at fixed precisions: ns, µm for metre logs, 1e-9 for quaternions): a
+            directory (files ``demo_000.csv``, ...) or one file name per trajectory.
+        velocities : array-like of shape (n_trajectories, n_steps, 3) or (n_steps, 3), default=None
+            Linear velocities of the positions, written as three more columns ``vx, vy, vz``: in
+            the states' position unit per second of the poses' time
+            (``np.linspace(0, duration_, n_steps)``), e.g. the velocities of a
+            :class:`~sklearn_tpgmr.control.LQTracker` plan over those time stamps. Divided by
+            ``position_scale`` like the positions.
+        start : array-like of shape (3,) or (7,), default=None
+            The robot's current pose (position, or position and quaternion ``x, y, z, w``, in
+            the recordings' unit): each trajectory is moved to start there, the offset fading
+            out over ``blend_steps``, so that the replay does not begin with a jump.
+        blend_steps : int, default=None
+            Steps over which ``start``'s offset fades out; ``None`` is a tenth of the steps.
+        overwrite : bool, default=False
+            Replace existing files at ``path``. Two trajectories are never written to one file,
+            and a fitted recording is never overwritten.
+
+        Returns
+        -------
+        poses : ndarray of shape (n_trajectories, n_steps, 9) or (n_steps, 9)
+            ``time`` (``np.linspace(0, duration_, n_steps)``), positions in the recordings' unit,
+            unit quaternions ``(x, y, z, w)`` (sign-continuous, first with ``w >= 0``), hand as
+            ``hand_output`` says; without the hand column when ``hand=None``; three more
+            columns ``vx, vy, vz`` with ``velocities``.
+
+        Warns
+        -----
+        UserWarning
+            When a position leaves the workspace (``workspace="warn"``; ``"raise"`` raises a
+            ``ValueError`` instead), naming the trajectory, the step and the excursion.
+        """
+        check_is_fitted(self)
+        S, single = self._check_states(X)
+        n, T, _ = S.shape
+        files = None
+        if path is not None:  # refused before any work, so nothing is half written
+            files = replay_files(path, n, protected=self.source_files_, overwrite=overwrite)
+        position = S[..., :3] / self.position_scale
+        quaternion = quaternions_from_rotvec(S[..., 3:6])
+        if start is not None:
+            start, n_blend = self._check_start(start, blend_steps, T)
+            position, quaternion = blend_start(position, quaternion, start, n_blend)
+            quaternion = quaternions_from_rotvec(
+                Rotation.from_quat(quaternion.reshape(-1, 4)).as_rotvec().reshape(n, T, 3)
+            )
+        t = np.broadcast_to(np.linspace(0.0, self.duration_, T), (n, T))
+        columns = {"time": t[..., None], "position": position, "quaternion": quaternion}
+        if self.hand is not None:
+            low, high = self.hand_range_
+            columns["hand"] = hand_command(
+                S[..., 6:], self.hand_output, low, high, self.hand_threshold
+            )
+        if velocities is not None:
+            columns["velocity"] = self._velocities(velocities, S.shape)
+        if self.workspace != "ignore":
+            self.check_workspace(position, strict=self.workspace == "raise")
+        poses = np.concatenate(list(columns.values()), axis=-1)
+        if files is not None:
+            write_replay(files, self._replay_columns(columns))
+        return poses[0] if single else poses
+
+    def _velocities(self, velocities, shape):
+        V = np.asarray(velocities, dtype=float)
+        V = V[None] if V.ndim == 2 else V
+        if V.shape != shape[:2] + (3,):
+            raise ValueError(
+                f"velocities must have shape {shape[:2] + (3,)} (vx, vy, vz of every step of X); "
+                f"found {np.shape(velocities)}."
+            )
+        if not np.all(np.isfinite(V)):
+            raise ValueError("velocities must be finite; found NaN or inf.")
+        return V / self.position_scale
+
+    def _replay_columns(self, columns):
+        """``[(name, values (n, T), fmt), ...]`` of the replay CSV, in the plain layout."""
+        names = {
+            "time": ["time"],
+            "position": ["x", "y", "z"],
+            "quaternion": ["qx", "qy", "qz", "qw"],
+            "hand": [self.hand],
+            "velocity": ["vx", "vy", "vz"],
+        }
+        out = []
+        for kind, values in columns.items():
+            fmt = REPLAY_FORMATS[kind]
+            if kind == "hand" and self.hand_output == "threshold":
+                fmt = "%.9g"  # the command's levels, as they are
+            out += [(name, values[..., k], fmt) for k, name in enumerate(names[kind])]
+        return out
+
+    def check_workspace(self, positions, *, strict=False):
+        """Check generated positions against the demonstrated workspace.
+
+        The workspace is the bounding box of every demonstrated position grown by
+        ``workspace_margin`` on each side, and, with ``table_height``, the half-space above the
+        table plane.
+
+        Parameters
+        ----------
+        positions : array-like of shape (n_trajectories, n_steps, 3) or (n_steps, 3)
+            Positions in the recordings' unit (the ``x, y, z`` columns of ``inverse_transform``).
+        strict : bool, default=False
+            Raise instead of warning.
+
+        Returns
+        -------
+        report : sklearn.utils.Bunch
+            ``outside`` (n,) whether each trajectory leaves the workspace, ``step`` the first
+            step outside (-1 if none), ``excursion`` the largest distance outside, ``axis`` its
+            coordinate (``"x"``, ``"y"``, ``"z"`` or ``"table"``), ``worst_step`` where.
+
+        Raises
+        ------
+        ValueError
+            With ``strict=True``, when a trajectory leaves the workspace.
+        """
+        check_is_fitted(self)
+        p = np.asarray(positions, dtype=float)
+        p = p[None] if p.ndim == 2 else p
+        if p.ndim != 3 or p.shape[-1] != 3:
+            raise ValueError(
+                "positions must have shape (n_trajectories, n_steps, 3); found "
+                f"{np.shape(positions)}."
+            )
+        margin = self.workspace_margin
+        report = workspace_excursions(
+            p, self.workspace_low_ - margin, self.workspace_high_ + margin, self.table_height
+        )
+        if report.outside.any():
+            message = workspace_message(report, margin, self.table_height)
+            warn_or_raise(message, strict)
+        return report
