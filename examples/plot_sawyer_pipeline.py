@@ -92,7 +92,8 @@ for ax, (name, error) in zip(axes, errors.items(), strict=True):
     )
     ax.set(title=f"{name}: grab error per plant", xlabel="x (m)", aspect="equal")
 axes[0].set_ylabel("y (m)")
-axes[0].legend(loc="upper left", fontsize="small", framealpha=0.9)
+# below the maps, so that it covers no plant
+axes[0].legend(loc="upper left", bbox_to_anchor=(0.0, -0.13), fontsize="small", frameon=False)
 fig.colorbar(points, ax=axes, label="grab error (cm)")
 plt.show()
 
@@ -115,6 +116,15 @@ for ax, name in zip(axes, models, strict=True):
     ax.plot(study.bucket[0], study.bucket[2], "s", color="tab:green", ms=8)
     ax.set(title=name, xlabel="x (m)")
 axes[0].set_ylabel("z (m)")
+axes[1].legend(
+    handles=[
+        plt.Line2D([], [], color="0.75", lw=3, label="demonstrations"),
+        plt.Line2D([], [], ls="", marker="v", color="k", label="plant"),
+        plt.Line2D([], [], ls="", marker="s", color="tab:green", label="bucket"),
+    ],
+    loc="upper right",
+    fontsize="small",
+)
 fig.tight_layout()
 plt.show()
 
