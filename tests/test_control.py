@@ -340,6 +340,20 @@ def test_bad_references_are_named():
         tracker.plan(np.where(mean > 0.1, np.nan, mean), cov, times)
 
 
+def test_feedback_commands_check_their_arguments():
+    rng = np.random.default_rng(8)
+    mean, cov, times = random_reference(rng, n_queries=2, n_steps=10)
+    plan = LQTracker().plan(mean, cov, times)
+    with pytest.raises(ValueError, match=r"step must be in \[0, 9\); found 9"):
+        plan.command(9, plan.states[:, 0])
+    with pytest.raises(TypeError, match="step must be an int"):
+        plan.command(1.0, plan.states[:, 0])
+    with pytest.raises(ValueError, match=r"state must have shape \(2, 2, 2\)"):
+        plan.command(0, plan.states[0, 0])
+    with pytest.raises(ValueError, match="state must be finite"):
+        plan.command(0, np.full((2, 2, 2), np.nan))
+
+
 def test_repr_names_the_parameters():
     assert repr(LQTracker(order=3)) == "LQTracker(order=3, control_weight=0.01, method='riccati')"
 

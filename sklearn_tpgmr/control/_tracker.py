@@ -1,5 +1,6 @@
 """The tracker and its plan."""
 
+import numbers
 from typing import NamedTuple
 
 import numpy as np
@@ -144,7 +145,19 @@ class TrackingPlan(NamedTuple):
         >>> bool(plan.command(0, [[[0.1], [0.0]]])[0, 0] < 0)  # pushed up: pulled back down
         True
         """
-        error = self.states[:, step] - np.asarray(state, dtype=float)
+        n_intervals = self.commands.shape[1]
+        if isinstance(step, bool) or not isinstance(step, numbers.Integral):
+            raise TypeError(f"step must be an int; found {type(step).__name__}.")
+        if not 0 <= step < n_intervals:
+            raise ValueError(f"step must be in [0, {n_intervals}); found {step}.")
+        state = _as_float_array(state, "state")
+        if state.shape != self.states[:, step].shape:
+            raise ValueError(
+                f"state must have shape {self.states[:, step].shape} (n_queries, order, n_dims); "
+                f"found {state.shape}."
+            )
+        _check_finite(state, "state")
+        error = self.states[:, step] - state
         return self.commands[:, step] + np.einsum("qdke,qke->qd", self.gains[:, step], error)
 
 
