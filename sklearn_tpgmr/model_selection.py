@@ -433,10 +433,12 @@ class GoldenSectionSearchCV(BaseSearchCV):
         # parabolic steps).
         worst = np.sqrt(np.finfo(float).max)
 
+        integers = (np.ceil(low), np.floor(high))  # the bounds' integers, for rounding
+
         def value_of(x):
             if not self._integer:
                 return float(x)
-            return int(np.clip(np.round(x), np.ceil(low), np.floor(high)))
+            return int(np.clip(np.round(x), *integers))
 
         def evaluate(values):
             new = list(dict.fromkeys(v for v in values if v not in scores))

@@ -320,6 +320,10 @@ def test_integer_parameter_is_searched_over_rounded_values(six):
     assert all(isinstance(v, (int, np.integer)) for v in tried)
     assert len(tried) == len(set(tried)) and set(tried) <= set(range(1, 7))
     assert isinstance(search.best_estimator_.n_components, int)
+    # with the coarse grid first: its points rounded, each integer once, the bounds included
+    gridded = GoldenSectionSearchCV(TPGMR(), "n_components", (1.0, 6.0), grid=5, cv=3)
+    tried = list(gridded.fit(six.X, six.frames).cv_results_["param_n_components"])
+    assert len(tried) == len(set(tried)) and {1, 6} <= set(tried) <= set(range(1, 7))
     # the real parameter next to it is not rounded
     assert not _is_integer_parameter(AlphaTPGMR(gamma=0), "gamma")
     with pytest.raises(ValueError, match="takes integers, and bounds .* hold none"):
