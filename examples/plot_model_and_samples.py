@@ -37,7 +37,9 @@ plt.show()
 # %%
 # The frame weights
 # -----------------
-plot_frame_weights(model, time_unit="s (normalised)", ax=plt.figure(figsize=(7, 3.5)).gca())
+plot_frame_weights(
+    model, time_unit="s (normalised)", ax=plt.figure(figsize=(7, 3.5), layout="constrained").gca()
+)
 plt.show()
 
 # %%
