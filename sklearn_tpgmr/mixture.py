@@ -7,7 +7,6 @@ PbDlib so that the same data and settings give PbDlib's parameters.
 """
 
 import contextlib
-import functools
 import numbers
 import warnings
 
@@ -123,45 +122,35 @@ def _features(data):
     return np.ascontiguousarray(data.reshape(data.shape[0], -1).T)
 
 
-def _log_prob(xt, weights, means, covariances):
+def _log_prob(xt, weights, means, covariances, chol=None):
     """``log π_i + Σ_j log N(...)`` of shape (K, N) from :func:`_features` ``(P * D, N)``.
 
-    With ``W = L^{-1}`` (``Σ = L L^T``) the Mahalanobis terms are ``||W x - W μ||²``: one
-    matrix product of the factors of every component and frame (block-diagonal over frames)
-    with the points, squared and summed over dimensions and frames by a second product.
+    With ``W = L^{-1}`` (``Σ = L L^T``; ``chol``, when the caller already has it) the
+    Mahalanobis terms are ``||W x - W μ||²``: per frame, one matrix product of the factors of
+    every component with that frame's coordinates of the points, squared and summed over
+    dimensions and frames.
     """
     K, P, D = means.shape
     N = xt.shape[1]
-    L = G.cholesky(covariances)
-    W = np.linalg.inv(L)  # (K, P, D, D), lower triangular
+    L = G.cholesky(covariances) if chol is None else chol
+    W = np.linalg.inv(L).transpose(1, 0, 2, 3)  # (P, K, D, D), lower triangular
     log_det = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(axis=(-1, -2))  # (K,)
     const = (np.log(weights) - 0.5 * (P * D * _LOG_2PI + log_det))[:, None]
-    factors = np.zeros((P, K, D, P, D))
-    for p in range(P):
-        factors[p, :, :, p] = W[:, p]
-    factors = factors.reshape(P * K * D, P * D)
-    centres = np.einsum("kpij,kpj->pki", W, means).reshape(P * K * D, 1)
-    sums = _component_sums(K, P, D)
+    centres = np.matmul(W, means.transpose(1, 0, 2)[..., None]).reshape(P, K * D, 1)
+    W = W.reshape(P, K * D, D)
+    points = xt.reshape(P, D, N)
     out = np.empty((K, N))
     step = max(1, _EM_BLOCK_DOUBLES // (P * K * D))
     for start in range(0, N, step):
         # A contiguous copy of the block: multithreaded BLAS is erratic on a strided operand
         # whose rows are far apart.
-        z = factors @ np.ascontiguousarray(xt[:, start : start + step])
+        block = points if step >= N else np.ascontiguousarray(points[..., start : start + step])
+        z = np.matmul(W, block)  # (P, K * D, n)
         z -= centres
         z *= z
-        out[:, start : start + step] = const - 0.5 * (sums @ z)
+        maha = z.reshape(P, K, D, -1).sum(axis=(0, 2))
+        out[:, start : start + step] = const - 0.5 * maha
     return out
-
-
-@functools.lru_cache(maxsize=16)
-def _component_sums(K, P, D):
-    """``(K, P * K * D)``: ones where a row of :func:`_log_prob`'s ``z`` belongs to component k."""
-    sums = np.zeros((K, P, K, D))
-    sums[np.arange(K), :, np.arange(K)] = 1.0
-    sums = sums.reshape(K, P * K * D)
-    sums.setflags(write=False)
-    return sums
 
 
 def _normalize(log_prob):
@@ -172,19 +161,31 @@ def _normalize(log_prob):
 def _scatter(xt, resp, means):
     """``Σ_n r_kn (x_n^(j) - μ_k^(j))(x_n^(j) - μ_k^(j))^T``: (K, P, D, D), block by block.
 
-    ``xt`` from :func:`_features`, ``resp`` (K, N).
+    ``xt`` from :func:`_features`, ``resp`` (K, N). Per frame, one matrix product of the
+    weighted points of every component with the points gives ``Σ_n r_kn x_n x_nᵀ``; the terms of
+    the means follow in closed form. The points are first centred on their own mean, so that
+    the subtraction loses no more than the components' spread against the data's.
     """
     K, P, D = means.shape
     N = xt.shape[1]
-    centres = means.reshape(K, P * D, 1)
-    out = None
+    shift = xt.mean(axis=1)  # (P * D,)
+    centres = (means.reshape(K, P * D) - shift).reshape(K, P, D)
+    out = np.zeros((P, K * D, D))
     step = max(1, _EM_BLOCK_DOUBLES // (K * P * D))
     for start in range(0, N, step):
-        diff = xt[:, start : start + step] - centres  # (K, P * D, n)
-        weighted = (diff * resp[:, None, start : start + step]).reshape(K, P, D, -1)
-        block = np.matmul(weighted, np.swapaxes(diff.reshape(K, P, D, -1), -1, -2))
-        out = block if out is None else out + block
-    return out
+        x = (xt[:, start : start + step] - shift[:, None]).reshape(P, 1, D, -1)
+        weighted = (x * resp[:, None, start : start + step]).reshape(P, K * D, -1)
+        out += np.matmul(weighted, np.swapaxes(x[:, 0], -1, -2))
+    out = out.reshape(P, K, D, D).transpose(1, 0, 2, 3)
+    total = resp.sum(axis=1)[:, None, None, None]
+    sums = (resp @ (xt - shift[:, None]).T).reshape(K, P, D)  # Σ_n r_kn (x_n - shift)
+    cross = centres[..., :, None] * sums[..., None, :]
+    return (
+        out
+        - cross
+        - np.swapaxes(cross, -1, -2)
+        + total * centres[..., :, None] * centres[..., None, :]
+    )
 
 
 def _diagonal(reg_covar, D):
@@ -279,7 +280,8 @@ def regularization_scale(data, reg_covar_scale="absolute"):
 
 
 def _degenerate(weights, covariances, N):
-    """Components that are empty (``n_k < 1``) or singular in some frame, and the singular ones."""
+    """Components that are empty (``n_k < 1``) or singular in some frame, the singular ones, and
+    the Cholesky factors of the covariances when they were computed (the next E-step's)."""
     diag = np.diagonal(covariances, axis1=-2, axis2=-1)  # (K, P, D)
     if (diag > 0).all():
         # Fast path, the same verdict: the correlation matrix C has trace D, so its largest
@@ -296,14 +298,14 @@ def _degenerate(weights, covariances, N):
             log_det_c -= np.log(diag).sum(-1)
             if (log_det_c - (D - 1) * np.log(D) > np.log(_SINGULAR_RTOL) + 1e-9).all():
                 singular = np.zeros(weights.shape[0], dtype=bool)
-                return (weights * N < _MIN_COUNT) | singular, singular
+                return (weights * N < _MIN_COUNT) | singular, singular, L
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = 1.0 / np.sqrt(diag)
         eig = np.linalg.eigvalsh(
             np.nan_to_num(covariances * scale[..., :, None] * scale[..., None, :], posinf=0.0)
         )[..., 0]
     singular = np.any(~(diag > 0).all(axis=-1) | ~(eig > _SINGULAR_RTOL), axis=1)
-    return (weights * N < _MIN_COUNT) | singular, singular
+    return (weights * N < _MIN_COUNT) | singular, singular, None
 
 
 def _reseed(data, weights, means, covariances, bad):
@@ -336,10 +338,11 @@ def _repair(data, weights, means, covariances, n_iter, reseeds, spent):
     ``reseeds`` records ``(n_iter, count)`` and ``spent`` (K,) the components already re-seeded:
     re-seeding one again would only chase data that do not support it, so it is kept if
     ``reg_covar`` holds it positive definite, and is an error if its covariance is singular.
+    Returns the parameters and the Cholesky factors of the covariances (or None).
     """
-    bad, singular = _degenerate(weights, covariances, data.shape[0])
+    bad, singular, chol = _degenerate(weights, covariances, data.shape[0])
     if not bad.any():  # the usual case, without the array work below
-        return weights, means, covariances
+        return weights, means, covariances, chol
     again = np.flatnonzero(bad & spent & singular)
     if again.size:
         raise ValueError(
@@ -349,10 +352,10 @@ def _repair(data, weights, means, covariances, n_iter, reseeds, spent):
         )
     fresh = bad & ~spent
     if not np.any(fresh):
-        return weights, means, covariances
+        return weights, means, covariances, chol
     spent |= fresh
     reseeds.append((n_iter, int(np.count_nonzero(fresh))))
-    return _reseed(data, weights, means, covariances, fresh)
+    return _reseed(data, weights, means, covariances, fresh) + (None,)
 
 
 def fit_tpgmm(
@@ -389,7 +392,9 @@ def fit_tpgmm(
 
     reseeds = []  # (iteration, number of components re-seeded after its M-step); 0 = init
     spent = np.zeros(n_components, dtype=bool)
-    weights, means, covariances = _repair(data, weights, means, covariances, 0, reseeds, spent)
+    # The parameters carry the covariances' Cholesky factors from the degeneracy check of
+    # _repair to the next E-step: one factorisation per iteration.
+    params = _repair(data, weights, means, covariances, 0, reseeds, spent)
     xt = _features(data)
     reg = _diagonal(reg_covar, D)
 
@@ -397,15 +402,15 @@ def fit_tpgmm(
         return _normalize(_log_prob(xt, *params))
 
     def m_step(resp):
-        return _m_step_features(xt, (P, D), resp, reg)
+        return _m_step_features(xt, (P, D), resp, reg) + (None,)
 
     def repair(params, n_iter):
         count = len(reseeds)
-        params = _repair(data, *params, n_iter, reseeds, spent)
+        params = _repair(data, *params[:3], n_iter, reseeds, spent)
         return params, len(reseeds) > count
 
-    (weights, means, covariances), diagnostics = run_em(
-        (weights, means, covariances),
+    (weights, means, covariances, _), diagnostics = run_em(
+        params,
         e_step,
         m_step,
         tol=tol,

@@ -50,13 +50,17 @@ def small_mpgmm_case():
     return X, frames
 
 
-def compute(path=DATA02, order=None):
+def compute(path=DATA02, order=None, gammas=None):
     """Every frozen output, by name, from the code imported now.
 
     ``order`` (a callable permuting indices) reorders the demonstrations MPGMM is fitted on:
-    the same fit, summed in another order (see :func:`main`).
+    the same fit, summed in another order (see :func:`spreads`). ``gammas`` (the frozen
+    ``alpha_*_gamma_`` and ``loo_alpha_gamma``) fixes AlphaTPGMR's γ instead of searching it:
+    the search resolves γ only to its ``xatol`` (a round-off change of the cost moves its
+    optimum by ~1e-8), so the outputs that follow from γ are compared at the frozen γ.
     """
     order = order or (lambda idx: idx)
+    gammas = gammas or {}
     data = load_pbdlib(path)
     X, F = data.X, data.frames
     Q = queries(F)
@@ -74,6 +78,9 @@ def compute(path=DATA02, order=None):
             )
             a = AlphaTPGMR(times=TIMES, fusion=fusion, **PAPER_SEARCH).fit(X, F)
             out[f"alpha_{fusion}_gamma_"] = np.asarray(a.gamma_)
+            if f"alpha_{fusion}_gamma_" in gammas:
+                gamma = float(gammas[f"alpha_{fusion}_gamma_"])
+                a = AlphaTPGMR(times=TIMES, fusion=fusion, gamma=gamma).fit(X, F)
             out[f"alpha_{fusion}_mean"], out[f"alpha_{fusion}_cov"] = a.predict(Q, return_cov=True)
             out[f"alpha_{fusion}_one"] = a.predict(Q[:1])
         for init in ("kmeans", "random"):
@@ -87,6 +94,7 @@ def compute(path=DATA02, order=None):
                 out[f"mpgmm_{tp}_{key}"] = getattr(p, key)
             out[f"mpgmm_{tp}_mean"], out[f"mpgmm_{tp}_cov"] = p.predict(Q, return_cov=True)
         # Leave-one-out reproductions (the paper's protocol, the README's figures).
+        fold_gammas = []
         for name, model in (
             ("tpgmr", TPGMR(times=TIMES)),
             ("alpha", AlphaTPGMR(times=TIMES, **PAPER_SEARCH)),
@@ -97,8 +105,14 @@ def compute(path=DATA02, order=None):
                 keep = np.flatnonzero(np.arange(X.shape[0]) != i)
                 if name == "mpgmm":
                     keep = order(keep)
-                loo.append(model.fit(X[keep], F[keep]).predict(F[i : i + 1])[0])
+                if name == "alpha" and "loo_alpha_gamma" in gammas:
+                    model.set_params(gamma=float(gammas["loo_alpha_gamma"][i]))
+                model.fit(X[keep], F[keep])
+                if name == "alpha":
+                    fold_gammas.append(model.gamma_)
+                loo.append(model.predict(F[i : i + 1])[0])
             out[f"loo_{name}"] = np.stack(loo)
+        out["loo_alpha_gamma"] = np.asarray(fold_gammas)
         Xs, Fs = small_mpgmm_case()
         idx = order(np.arange(Xs.shape[0]))
         Xs, Fs = Xs[idx], Fs[idx]
