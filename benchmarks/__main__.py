@@ -19,7 +19,11 @@ Cases (reaching data: d = 2, P = 2, K = 3, 200 steps, unless stated):
 7. the speed-up of ``n_jobs=2``, and a Dask ``LocalCluster``, on the horticulture experiment
    (``benchmarks/parallel.py``);
 8. linear quadratic tracking of 1,000 reproductions, both solution routes (rows LQ1, LQ2;
-   ``benchmarks/tracking.py``).
+   ``benchmarks/tracking.py``);
+9. one EM iteration on Data02 and on 20 demonstrations x 1,000 steps, d = 3, P = 3, K = 8.
+
+Each row also shows ``vs prev``: the previous run's median (read from the results file this run
+replaces) over this one's.
 
 New cases are functions registered with :func:`case`; ``--cases`` selects them by id.
 """
@@ -53,15 +57,18 @@ from sklearn_tpgmr.metrics import trajectory_rmse  # noqa: E402
 DATA02 = ROOT.parent / "shared" / "data" / "pbdlib" / "Data02.mat"
 PBDLIB_TIMES = 1e-3 * np.arange(1, 201)
 
-# Targets of issue 7 on a 2-core machine, in seconds (medians); peak memory in MB.
+# Targets on a 2-core machine, in seconds (medians); peak memory in MB: issue 7's, tightened by
+# issue 19's (fit, one query, 10,000 queries, the γ search, the EM iteration).
 TARGETS = {
-    "1": 3e-3,
-    "2": 0.2,
-    "3a": 1e-4,
-    "3b": 3e-4,
-    "4a": 0.1,
+    "1": 1.2e-3,
+    "2": 15e-3,
+    "3a": 40e-6,
+    "3b": 60e-6,
+    "4a": 60e-3,
     "4b": 0.5,
     "6a": 30.0,
+    "9a": 50e-6,
+    "9b": 5e-3,
 }
 PEAK_TARGET_MB = {"4a": 500.0, "4b": 500.0}
 
@@ -402,6 +409,63 @@ def tracking(cfg):
     return tracking_cases(cfg, row, timed, peak_mb)
 
 
+def _per_iteration(fit, few, many, repeats):
+    """Seconds per EM iteration: the difference of the median fits running ``many`` and ``few``
+    iterations (the initialisation and set-up cancel), over ``many - few``."""
+    a = statistics.median(timed(lambda: fit(few), repeats))
+    b = statistics.median(timed(lambda: fit(many), repeats))
+    return [(b - a) / (many - few)]
+
+
+@case
+def em_iteration(cfg):
+    """Cost of one EM iteration: Data02 (or the reaching data) and a larger case."""
+    from sklearn_tpgmr.mixture import fit_tpgmm, local_data
+
+    if DATA02.is_file():
+        d = load_pbdlib(DATA02)
+        small, name = (d.X, d.frames, PBDLIB_TIMES), "Data02"
+    else:
+        small, name = reaching(), "reaching"
+    cases = (
+        ("9a", f"EM iteration, {name} (K = 3)", small, 3, (10, 60), (2, 6), name),
+        (
+            "9b",
+            "EM iteration, 20x1000, d=3, P=3, K=8",
+            large_demos(20, 1000, d=3, P=3),
+            8,
+            (4, 14),
+            (1, 2),
+            "20x1000, d=3, P=3, K=8",
+        ),
+    )
+    out = []
+    for cid, what, (X, F, times), K, (few, many), (rfew, rmany), data in cases:
+        local = local_data(X, F, times)
+
+        def fit(n, local=local, K=K):
+            # tol < 0 never stops early: exactly n iterations (below parameter validation).
+            fit_tpgmm(
+                local,
+                n_components=K,
+                init_params="time",
+                reg_covar=1e-4,
+                tol=-1.0,
+                max_iter=n,
+                random_state=0,
+            )
+
+        def ref(n, X=X, F=F, times=times, K=K):
+            R.fit_tpgmm(X, F, times, n_components=K, tol=-1.0, max_iter=n)
+
+        repeats = max(3, cfg["repeats"] if cid == "9a" else cfg["large_repeats"] * 3)
+        per = _per_iteration(fit, few, many, repeats)
+        ref_per = _per_iteration(ref, rfew, rmany, max(3, cfg["ref_repeats"]))
+        note = f"median fits of {many} and {few} iterations, difference per iteration"
+        out.append(row(cid, what, per, ref=ref_per, note=note, data=data))
+    return out
+
+
 # -- machine and report --------------------------------------------------------------------------
 def machine():
     cpu = platform.processor()
@@ -450,7 +514,10 @@ def _fmt_time(s):
     return f"{s:.2f} s"
 
 
-def print_table(rows, info):
+def print_table(rows, info, previous=None):
+    """The results; ``previous`` maps case ids to the medians of the last run (``vs prev`` is
+    previous / now: above 1 is faster than last time)."""
+    previous = previous or {}
     print(f"\nMachine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, ", end="")
     print(f"NumPy {info['numpy']}, SciPy {info['scipy']}, scikit-learn {info['scikit-learn']}")
     for b in info["blas"] if isinstance(info["blas"], list) else []:
@@ -461,7 +528,7 @@ def print_table(rows, info):
     print(f"Load average at start: {info['load_average']}\n")
     head = (
         f"{'case':5} {'what':36} {'median':>9} {'IQR':>9} {'peak MB':>8} "
-        f"{'reference':>10} {'speed-up':>9} {'target':>9} {'met':>4}"
+        f"{'reference':>10} {'speed-up':>9} {'target':>9} {'met':>4} {'vs prev':>8}"
     )
     print(head)
     print("-" * len(head))
@@ -472,10 +539,12 @@ def print_table(rows, info):
         speed = "-" if r["speedup"] is None else f"{r['speedup']:.0f}x"
         met = "" if r["met"] is None else ("yes" if r["met"] else "NO")
         peak = "-" if r["peak_mb"] is None else f"{r['peak_mb']:.1f}"
+        prev = previous.get(r["case"])
+        prev = "-" if not prev or not r["median_s"] else f"{prev / r['median_s']:.2f}x"
         print(
             f"{r['case']:5} {r['what'][:36]:36} {_fmt_time(r['median_s']):>9} "
             f"{_fmt_time(r['iqr_s']):>9} {peak:>8} {ref:>10} {speed:>9} "
-            f"{_fmt_time(r['target_s']):>9} {met:>4}"
+            f"{_fmt_time(r['target_s']):>9} {met:>4} {prev:>8}"
         )
     notes = [r for r in rows if r["note"] or r["reference_note"]]
     if notes:
@@ -485,6 +554,15 @@ def print_table(rows, info):
             x for x in (r["note"], r["reference_note"] and "reference " + r["reference_note"]) if x
         )
         print(f"  {r['case']}: {extra}")
+
+
+def _previous_medians(path):
+    """Case id -> median of the results file this run is about to replace (if any)."""
+    try:
+        results = json.loads(Path(path).read_text())["results"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    return {r["case"]: r["median_s"] for r in results if r.get("median_s")}
 
 
 def main(argv=None):
@@ -526,10 +604,10 @@ def main(argv=None):
             print(f"case {number} ({func.__name__}): {took:.1f} s", flush=True)
     info["load_average_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
     info["wall_time_s"] = time.perf_counter() - t0
-    print_table(rows, info)
-    print(f"\nTotal {info['wall_time_s']:.0f} s; load average at the end", info["load_average_end"])
     suffix = "-quick" if args.quick else ""
     path = Path(args.output) if args.output else HERE / f"results{suffix}.json"
+    print_table(rows, info, _previous_medians(path))
+    print(f"\nTotal {info['wall_time_s']:.0f} s; load average at the end", info["load_average_end"])
     path.write_text(json.dumps({"machine": info, "config": cfg, "results": rows}, indent=2))
     print(f"Wrote {path}")
 

@@ -159,33 +159,39 @@ def _normalize(log_prob):
 
 
 def _scatter(xt, resp, means):
-    """``Σ_n r_kn (x_n^(j) - μ_k^(j))(x_n^(j) - μ_k^(j))^T``: (K, P, D, D), block by block.
+    """``Σ_n r_kn (x_n^(j) - μ_k^(j))(x_n^(j) - μ_k^(j))^T``: (K, P, D, D).
 
-    ``xt`` from :func:`_features`, ``resp`` (K, N). Per frame, one matrix product of the
-    weighted points of every component with the points gives ``Σ_n r_kn x_n x_nᵀ``; the terms of
-    the means follow in closed form. The points are first centred on their own mean, so that
-    the subtraction loses no more than the components' spread against the data's.
+    ``xt`` from :func:`_features`, ``resp`` (K, N). Data that fit in one block take the
+    deviations from every mean directly (the fewest array operations). Larger data go block by
+    block with one matrix product per frame, the weighted points of every component against the
+    points, ``Σ_n r_kn x_n x_nᵀ``, and the terms of the means in closed form; the points are
+    first centred on their own mean, so that the subtraction loses no more than the components'
+    spread against the data's.
     """
     K, P, D = means.shape
     N = xt.shape[1]
+    step = max(1, _EM_BLOCK_DOUBLES // (K * P * D))
+    if N <= step:
+        diff = xt - means.reshape(K, P * D, 1)  # (K, P * D, N)
+        weighted = (diff * resp[:, None]).reshape(K, P, D, N)
+        return np.matmul(weighted, np.swapaxes(diff.reshape(K, P, D, N), -1, -2))
     shift = xt.mean(axis=1)  # (P * D,)
     centres = (means.reshape(K, P * D) - shift).reshape(K, P, D)
     out = np.zeros((P, K * D, D))
-    step = max(1, _EM_BLOCK_DOUBLES // (K * P * D))
+    sums = np.zeros((K, P * D))  # Σ_n r_kn (x_n - shift)
     for start in range(0, N, step):
-        x = (xt[:, start : start + step] - shift[:, None]).reshape(P, 1, D, -1)
-        weighted = (x * resp[:, None, start : start + step]).reshape(P, K * D, -1)
+        x = xt[:, start : start + step] - shift[:, None]
+        r = resp[:, start : start + step]
+        sums += r @ x.T
+        x = x.reshape(P, 1, D, -1)
+        weighted = (x * r[:, None]).reshape(P, K * D, -1)
         out += np.matmul(weighted, np.swapaxes(x[:, 0], -1, -2))
     out = out.reshape(P, K, D, D).transpose(1, 0, 2, 3)
+    cross = centres[..., :, None] * sums.reshape(K, P, D)[..., None, :]
     total = resp.sum(axis=1)[:, None, None, None]
-    sums = (resp @ (xt - shift[:, None]).T).reshape(K, P, D)  # Σ_n r_kn (x_n - shift)
-    cross = centres[..., :, None] * sums[..., None, :]
-    return (
-        out
-        - cross
-        - np.swapaxes(cross, -1, -2)
-        + total * centres[..., :, None] * centres[..., None, :]
-    )
+    out -= cross + np.swapaxes(cross, -1, -2)
+    out += total * centres[..., :, None] * centres[..., None, :]
+    return out
 
 
 def _diagonal(reg_covar, D):
