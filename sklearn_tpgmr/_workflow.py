@@ -73,6 +73,8 @@ def _recordings(sources):
 
 
 def _float(text, where):
+    if text is None or not str(text).strip():
+        raise UsageError(f"{where}: the value is missing.")
     try:
         value = float(text)
     except ValueError:

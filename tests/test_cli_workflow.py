@@ -214,3 +214,55 @@ def test_horticulture_reports_progress_per_participant():
     run_horticulture(study, n_steps=40, progress=said.append)
     assert said[0].startswith("fitting TP-GMR, αTP-GMR for 2 participants")
     assert [s.split(":")[0] for s in said[1:]] == ["[1/2] participant 0", "[2/2] participant 1"]
+
+
+def test_fit_reads_a_folder_of_bags(tmp_path, study, capsys):
+    pytest.importorskip("rosbags")
+    from test_sawyer_adapter import _write_bag
+
+    logs = tmp_path / "bags"
+    logs.mkdir()
+    for k, rec in enumerate(study.recordings[0]):
+        _write_bag(logs / f"demo{k}.bag", rec, ros1=True)  # ROS 1 bags, hand on /hand
+    _write_bag(logs / "demo3", study.recordings[0][0], ros1=False, mcap=True)  # a ROS 2 bag
+    names = ["demo0", "demo1", "demo2", "demo3"]
+    targets = np.vstack([study.targets[0], study.targets[0][:1]])
+    _write_objects(tmp_path / "objects.csv", names, targets, study.bucket, study.home)
+    model = tmp_path / "bags.skops"
+    args = [
+        "fit",
+        str(logs),
+        "--objects",
+        str(tmp_path / "objects.csv"),
+        "--out",
+        str(model),
+        "--method",
+        "tpgmr",
+        "--n-steps",
+        "40",
+        "--hand-topic",
+        "/hand",
+    ]
+    assert main(args) == 0, capsys.readouterr().err
+    assert "4 recordings" in capsys.readouterr().err
+    fitted = load(model)
+    assert fitted.transformer_.durations_.shape == (4,)
+
+
+def test_object_pose_csv_problems_name_the_line(tmp_path):
+    from sklearn_tpgmr._workflow import UsageError, read_object_poses
+
+    path = tmp_path / "o.csv"
+    for text, message in {
+        "recording,object,x,y\nd,p,1,2\n": "needs the columns recording,object,x,y,z",
+        "recording,object,x,y,z\nd,p,1,2\n": r"line 2, column 'z': the value is missing",
+        "recording,object,x,y,z\nd,p,1,2,abc\n": r"line 2, column 'z': 'abc' is not a number",
+        "recording,object,x,y,z\nd,p,1,2,3\nd,p,1,2,3\n": "line 3: object 'p' of 'd' given twice",
+        "recording,object,x,y,z,qx,qy,qz,qw\nd,p,1,2,3,0,0,0,0\n": "line 2: the quaternion is zero",
+    }.items():
+        path.write_text(text)
+        with pytest.raises(UsageError, match=message):
+            read_object_poses(path)
+    path.write_text("\ufeffrecording,object,x,y,z\nd,p,1,2,3\n")  # a byte-order mark
+    poses, objects = read_object_poses(path)
+    assert objects == ["p"] and poses["d"]["p"][0].tolist() == [1.0, 2.0, 3.0]
