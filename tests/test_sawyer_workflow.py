@@ -224,7 +224,11 @@ def test_ros2_mcap_and_db3_bags(tmp_path, rec):
         bag = _write_bag(tmp_path / name, rec, ros1=False, mcap=mcap)
         files = sorted(p for p in bag.iterdir() if p.suffix in (".db3", ".mcap"))
         assert files and files[0].suffix == (".mcap" if mcap else ".db3")
-        for source in (bag, files[0]):
+        sources = [bag, files[0]]
+        if mcap:  # an .mcap file on its own, without its bag folder's metadata.yaml
+            sources.append(tmp_path / "lone.mcap")
+            sources[-1].write_bytes(files[0].read_bytes())
+        for source in sources:
             got = read_recording(source, hand_topic="/hand")
             np.testing.assert_allclose(got, expected, atol=1e-9, err_msg=str(source))
 
