@@ -27,6 +27,7 @@ from ._validation import (
     check_frames,
     check_n_components,
     check_times,
+    warn_frame_units,
 )
 from .frames import split
 from .mixture import TPGMM, fit_tpgmm, resolve_times
@@ -418,6 +419,7 @@ class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, BaseEstimator):
         X = check_demos(X)
         n_demos, n_steps, d = X.shape
         frames = check_frames(frames, n_demos=n_demos, n_steps=n_steps, n_features=d)
+        warn_frame_units(X, frames)
         check_n_components(self.n_components, n_demos * n_steps)
         times = resolve_times(self.times, n_steps)
         t = np.broadcast_to(times[None, :, None], (n_demos, n_steps, 1))

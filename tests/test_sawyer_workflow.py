@@ -18,7 +18,7 @@ from test_sawyer_adapter import (
     _write_rostopic_csv,
 )
 
-from sklearn_tpgmr import TPGMR
+from sklearn_tpgmr import MPGMM, TPGMR
 from sklearn_tpgmr.adapters import SawyerTrajectoryAdapter, read_recording
 from sklearn_tpgmr.adapters._align import dtw_grids
 from sklearn_tpgmr.frames import from_pose
@@ -344,6 +344,8 @@ def test_frames_in_other_units_than_the_states_warn():
     metres = from_pose(np.stack([starts, starts + [0.3, 0, 0]], axis=1), n_extra_dims=4)
     with pytest.warns(UserWarning, match=r"frame origins.*100 times"):
         TPGMR(n_components=2).fit(states, metres)
+    with pytest.warns(UserWarning, match=r"frame origins.*100 times"):
+        MPGMM(n_components=2, random_state=0).fit(states, metres)
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)
         frames = adapter.frames_from_pose(np.stack([starts, starts + [0.3, 0, 0]], axis=1))
