@@ -260,6 +260,9 @@ def test_data02_table_i_matches_the_paper_with_the_authors_settings():
     assert round(tp["mean_euclidean_error_mean"], 3) == PAPER_TABLE_I["TP-GMR"][0]
     assert round(tp["mean_euclidean_error_std"], 3) == PAPER_TABLE_I["TP-GMR"][1]
     assert table["αTP-GMR"]["mean_euclidean_error_mean"] < 0.85 * tp["mean_euclidean_error_mean"]
+    # The authors' code's figure (0.210 ± 0.125) as the docs print it, and its γ per fold.
+    assert round(table["αTP-GMR"]["mean_euclidean_error_mean"], 4) == 0.2104
+    assert round(table["αTP-GMR"]["mean_euclidean_error_std"], 4) == 0.1253
     np.testing.assert_allclose(table["αTP-GMR"]["gamma"], [-0.48, -0.55, -1.07, -0.44], atol=0.01)
 
 

@@ -14,8 +14,7 @@ import numpy as np
 import pytest
 from sklearn.base import clone
 
-from sklearn_tpgmr import TPGMR, AlphaTPGMR
-from sklearn_tpgmr import regression as regression_module
+from sklearn_tpgmr import TPGMR, AlphaTPGMR, _gamma_search
 from sklearn_tpgmr.adapters import SawyerTrajectoryAdapter
 from sklearn_tpgmr.datasets import load_pbdlib, make_horticulture, make_reaching
 from sklearn_tpgmr.frames import from_affine
@@ -103,7 +102,7 @@ def _two_minima(gammas):
 
 @pytest.fixture
 def two_minima(monkeypatch):
-    monkeypatch.setattr(regression_module._GammaCost, "evaluate", lambda self, g: _two_minima(g))
+    monkeypatch.setattr(_gamma_search._GammaCost, "evaluate", lambda self, g: _two_minima(g))
     return make_reaching(n_demos=3, n_steps=40, random_state=0)
 
 
@@ -130,7 +129,7 @@ def test_the_papers_bounded_search_alone_ends_in_the_shallow_minimum(two_minima)
 
 def test_the_grid_keeps_zero_when_it_is_best(monkeypatch):
     # A cost whose minimum is γ = 0 exactly (plain TP-GMR): the search must not leave it.
-    monkeypatch.setattr(regression_module._GammaCost, "evaluate", lambda self, g: 1.0 + g**2)
+    monkeypatch.setattr(_gamma_search._GammaCost, "evaluate", lambda self, g: 1.0 + g**2)
     data = make_reaching(n_demos=3, n_steps=40, random_state=0)
     assert AlphaTPGMR().fit(data.X, data.frames).gamma_ == 0.0
 
