@@ -6,7 +6,6 @@ Densities are handled in log space; products are formed by adding (scaled) preci
 """
 
 import numpy as np
-from scipy.special import logsumexp
 
 _LOG_2PI = np.log(2.0 * np.pi)
 
@@ -84,7 +83,11 @@ def condition(mean, cov, x_in, n_in=1):
 
 def responsibilities(log_weights, axis=-1):
     """Normalise log-weights into probabilities along ``axis`` (softmax, in log space)."""
-    return np.exp(log_weights - logsumexp(log_weights, axis=axis, keepdims=True))
+    # A plain max / exp / sum: scipy's logsumexp also handles signs and infinities, which
+    # log-weights never need, at several times the cost on small arrays.
+    resp = np.exp(log_weights - log_weights.max(axis=axis, keepdims=True))
+    resp /= resp.sum(axis=axis, keepdims=True)
+    return resp
 
 
 def mix_moments(resp, means, covs):
