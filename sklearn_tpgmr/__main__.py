@@ -39,8 +39,34 @@ def _figures_available():
     return True
 
 
-def _reproduce_reaching(args):
+class _InputError(Exception):
+    """A bad input found before any work: ``main`` prints ``error: <message>``, exit status 2."""
+
+
+def _reaching_data(path):
+    """The reaching task's data and their description; ``_InputError`` if unusable."""
     from .datasets import load_pbdlib
+    from .experiments._run import check_reaching_data
+
+    if path is None:
+        return None, "make_reaching(random_state=0), the package's generated reaching task"
+    if Path(path).is_dir():
+        raise _InputError(
+            f"--data: {path} is a directory; the reaching task reads a PbDlib .mat file (a study "
+            "directory goes to: reproduce horticulture --data DIR)."
+        )
+    try:
+        data = load_pbdlib(path)
+    except (OSError, ValueError) as exc:  # the loader names the file and the problem
+        raise _InputError(f"--data: {exc}") from None
+    try:
+        check_reaching_data(data)
+    except ValueError as exc:
+        raise _InputError(f"--data: {path}: {exc}") from None
+    return data, str(path)
+
+
+def _reproduce_reaching(args):
     from .experiments import (
         SETTINGS,
         generalisation_text,
@@ -49,29 +75,9 @@ def _reproduce_reaching(args):
         table_i_text,
         table_ii_text,
     )
-    from .experiments._run import check_reaching_data
 
     start = time.perf_counter()
-    if args.data is None:
-        data, source = None, "make_reaching(random_state=0), the package's generated reaching task"
-    else:
-        if Path(args.data).is_dir():
-            _say(
-                f"error: --data: {args.data} is a directory; the reaching task reads a PbDlib .mat "
-                "file (a study directory goes to: reproduce horticulture --data DIR)."
-            )
-            return 2
-        try:
-            data = load_pbdlib(args.data)
-        except (OSError, ValueError) as exc:  # the loader names the file and the problem
-            _say(f"error: --data: {exc}")
-            return 2
-        try:
-            check_reaching_data(data)
-        except ValueError as exc:
-            _say(f"error: --data: {args.data}: {exc}")
-            return 2
-        source = str(args.data)
+    data, source = _reaching_data(args.data)
     print(f"Reaching task (Sena, Michael and Howard, IROS 2019, section V) on {source}.")
     for name, s in SETTINGS.items():
         print(f"  setting {name!r}: {s['description']}")
@@ -141,32 +147,35 @@ _CAPTIONS = {
 }
 
 
+def _horticulture_study(path, quick):
+    """The study (simulated without ``path``) and its description; ``_InputError`` if unusable."""
+    from .datasets import load_horticulture, make_horticulture
+
+    if path is None:
+        n = 12 if quick else 36
+        study = make_horticulture(n_participants=n, random_state=0)
+        return study, f"make_horticulture(n_participants={n}, random_state=0), a simulated study"
+    try:
+        study = load_horticulture(path)
+    except (OSError, ValueError) as exc:
+        raise _InputError(f"--data: {exc}") from None
+    except (KeyError, TypeError, IndexError) as exc:
+        raise _InputError(
+            f"--data: {Path(path) / 'study.json'} is not a study manifest ({exc!r})."
+        ) from None
+    problem = _unreadable_recording(study.recordings)
+    if problem is not None:
+        raise _InputError(f"--data: {problem}")
+    return study, str(path)
+
+
 def _reproduce_horticulture(args):
     import json
 
-    from .datasets import load_horticulture, make_horticulture
     from .experiments.horticulture import horticulture_text, run_horticulture
 
     start = time.perf_counter()
-    if args.data is None:
-        n = 12 if args.quick else 36
-        study = make_horticulture(n_participants=n, random_state=0)
-        source = f"make_horticulture(n_participants={n}, random_state=0), a simulated study"
-    else:
-        try:
-            study = load_horticulture(args.data)
-        except (OSError, ValueError) as exc:
-            _say(f"error: --data: {exc}")
-            return 2
-        except (KeyError, TypeError, IndexError) as exc:
-            manifest = Path(args.data) / "study.json"
-            _say(f"error: --data: {manifest} is not a study manifest ({exc!r}).")
-            return 2
-        problem = _unreadable_recording(study.recordings)
-        if problem is not None:
-            _say(f"error: --data: {problem}")
-            return 2
-        source = str(args.data)
+    study, source = _horticulture_study(args.data, args.quick)
     print(f"Horticultural sorting (Sena, Michael and Howard, IROS 2019, section V-C) on {source}.")
     print("The paper's data set was never published; without --data the study is simulated.\n")
     with warnings.catch_warnings(record=True) as caught:
@@ -343,7 +352,11 @@ def main(argv=None):
         if problem is not None:
             _say(f"error: --out: {problem}")
             return 2
-        return TASKS[args.task][0](args)
+        try:
+            return TASKS[args.task][0](args)
+        except _InputError as exc:
+            _say(f"error: {exc}")
+            return 2
     if args.command in ("fit", "predict"):
         from ._workflow import run
 

@@ -123,6 +123,34 @@ def _array_bytes(archive, info, name):
     return info.file_size
 
 
+def _check_ratios(archive, name, max_ratio):
+    for info in archive.infolist():
+        ratio = info.file_size / max(info.compress_size, 1)
+        if info.file_size > _RATIO_FLOOR_BYTES and ratio > max_ratio:
+            raise ArchiveError(
+                f"{name}: {info.filename} expands {info.compress_size} bytes to "
+                f"{info.file_size} (ratio {ratio:.0f}, limit max_ratio={max_ratio:g}); refusing a "
+                "likely decompression bomb."
+            )
+
+
+def _member_bytes(archive, node, name, sizes):
+    """Bytes an array node of the schema reads (its member's size, header checked once)."""
+    member = node.get("file")
+    if not isinstance(member, str):
+        raise ArchiveError(f"{name}: schema.json has an array without a file name.")
+    if member not in sizes:
+        try:
+            info = archive.getinfo(member)
+        except KeyError:
+            raise ArchiveError(
+                f"{name}: schema.json refers to the array {member}, which the archive lacks: the "
+                "file is truncated or was edited."
+            ) from None
+        sizes[member] = _array_bytes(archive, info, name)
+    return sizes[member]
+
+
 def inspect(archive, name, *, allowed, max_bytes, max_ratio):
     """Check a skops archive against the limits and the allow-list; return the schema.
 
@@ -136,41 +164,21 @@ def inspect(archive, name, *, allowed, max_bytes, max_ratio):
     """
     from skops.io.exceptions import UntrustedTypesFoundException
 
-    for info in archive.infolist():
-        if info.file_size > _RATIO_FLOOR_BYTES and info.file_size > max_ratio * max(
-            info.compress_size, 1
-        ):
-            raise ArchiveError(
-                f"{name}: {info.filename} expands {info.compress_size} bytes to "
-                f"{info.file_size} (ratio {info.file_size / max(info.compress_size, 1):.0f}, "
-                f"limit max_ratio={max_ratio:g}); refusing a likely decompression bomb."
-            )
+    _check_ratios(archive, name, max_ratio)
     schema, total = read_schema(archive, name, max_bytes)
     untrusted, sizes = set(), {}
     for node in _nodes(schema, name):
         type_name = f"{node['__module__']}.{node['__class__']}"
         if type_name not in allowed:
             untrusted.add(type_name)
-        if node.get("__loader__") != "NdArrayNode" or node.get("type") != "numpy":
-            continue
-        member = node.get("file")
-        if not isinstance(member, str):
-            raise ArchiveError(f"{name}: schema.json has an array without a file name.")
-        if member not in sizes:
-            try:
-                info = archive.getinfo(member)
-            except KeyError:
+        if node.get("__loader__") == "NdArrayNode" and node.get("type") == "numpy":
+            total += _member_bytes(archive, node, name, sizes)  # each reference is read again
+            if total > max_bytes:
                 raise ArchiveError(
-                    f"{name}: schema.json refers to the array {member}, which the archive "
-                    "lacks: the file is truncated or was edited."
-                ) from None
-            sizes[member] = _array_bytes(archive, info, name)
-        total += sizes[member]  # every reference is read (and held) again
-        if total > max_bytes:
-            raise ArchiveError(
-                f"{name}: its arrays expand to more than max_bytes={max_bytes} bytes (counting "
-                "each reference to an array); pass a larger max_bytes if you trust the file."
-            )
+                    f"{name}: its arrays expand to more than max_bytes={max_bytes} bytes "
+                    "(counting each reference to an array); pass a larger max_bytes if you "
+                    "trust the file."
+                )
     if untrusted:
         raise UntrustedTypesFoundException(untrusted)
     return schema

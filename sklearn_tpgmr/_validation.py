@@ -41,23 +41,15 @@ def _as_float_array(value, name):
                 f"{name} is ragged: its items have shapes {sorted(shapes)[:4]} "
                 f"(lengths {lengths[:6]}).{_RAGGED_HINT if name == 'X' else ''}"
             )
-    if np.ma.isMaskedArray(value) and np.ma.getmaskarray(value).any():
-        raise TypeError(
-            f"{name} is a masked array with {int(np.ma.getmaskarray(value).sum())} masked values; "
-            "the mask would be dropped. Remove or fill the masked values first (e.g. "
-            f"{name}.filled(...)), or resample the demonstrations without them."
-        )
+    _refuse_masked(value, name)
     try:
         array = np.asarray(value)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(
-            f"{name} must be an array of numbers; found {type(value).__name__} ({exc})."
-        ) from None
-    _refuse_text(array, name)
-    try:
+        _refuse_text(array, name)
         is_complex = np.iscomplexobj(array)
         if not is_complex:
             array = array.astype(float, copy=False)
+    except _TextError:
+        raise
     except (TypeError, ValueError) as exc:
         raise TypeError(
             f"{name} must be an array of numbers; found {type(value).__name__} ({exc})."
@@ -70,6 +62,20 @@ def _as_float_array(value, name):
     return array
 
 
+def _refuse_masked(value, name):
+    """Refuse masked values: ``np.asarray`` would silently drop the mask."""
+    if np.ma.isMaskedArray(value) and np.ma.getmaskarray(value).any():
+        raise TypeError(
+            f"{name} is a masked array with {int(np.ma.getmaskarray(value).sum())} masked values; "
+            "the mask would be dropped. Remove or fill the masked values first (e.g. "
+            f"{name}.filled(...)), or resample the demonstrations without them."
+        )
+
+
+class _TextError(TypeError):
+    """Strings posing as numbers (kept apart from the conversion errors it is raised among)."""
+
+
 def _refuse_text(array, name):
     """Refuse strings posing as numbers, as scikit-learn does: "1_0" would become 10.0."""
     if array.dtype.kind not in "USO":
@@ -80,7 +86,7 @@ def _refuse_text(array, name):
             return
     else:
         text = str(array.flat[0]) if array.size else ""
-    raise TypeError(
+    raise _TextError(
         f"{name} must be an array of numbers; found strings (dtype {array.dtype}, e.g. "
         f"{text!r}). Convert them to numbers explicitly first."
     )

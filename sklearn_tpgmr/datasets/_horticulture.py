@@ -291,11 +291,7 @@ def make_horticulture(
         raise ValueError(f"n_repeats must be at most 9 (one 3 x 3 patch); found {n_repeats}.")
     if isinstance(rate, bool) or not isinstance(rate, numbers.Real) or not rate >= 5:
         raise ValueError(f"rate must be a float >= 5 (Hz); found {rate!r}.")
-    if directory is not None and not overwrite and (Path(directory) / "study.json").exists():
-        raise FileExistsError(
-            f"{Path(directory) / 'study.json'} exists: {directory} already holds a study. Pass "
-            "overwrite=True to replace it, or choose another directory."
-        )
+    _check_target(directory, overwrite)
     sensor_noise = _check_nonneg(sensor_noise, "sensor_noise")
     orientation_noise = np.radians(_check_nonneg(orientation_noise, "orientation_noise"))
     rng = check_random_state(random_state)
@@ -333,6 +329,15 @@ def make_horticulture(
     if directory is not None:
         study.files = _write_study(study, Path(directory))
     return study
+
+
+def _check_target(directory, overwrite):
+    """Refuse, before any work, to write over a study unless ``overwrite``."""
+    if directory is not None and not overwrite and (Path(directory) / "study.json").exists():
+        raise FileExistsError(
+            f"{Path(directory) / 'study.json'} exists: {directory} already holds a study. Pass "
+            "overwrite=True to replace it, or choose another directory."
+        )
 
 
 def _write_study(study, directory):
