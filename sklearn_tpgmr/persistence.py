@@ -42,7 +42,7 @@ import numpy as np
 
 from . import __version__, _archive
 
-__all__ = ["trusted_types", "dump", "load"]
+__all__ = ["trusted_types", "dump", "load", "MAX_BYTES", "MAX_RATIO"]
 
 # The package's types that a fitted model file may contain. Written out by hand, not discovered:
 # an allow-list for loading untrusted files must say exactly what it allows.
@@ -248,24 +248,21 @@ def _open(file):
 
 
 def _check_versions(archive, name):
-    try:
-        written = (
-            json.loads(archive.read(_VERSIONS_MEMBER))
-            if _VERSIONS_MEMBER in (archive.namelist())
-            else None
-        )
-    except ValueError:
-        written = {}
-    if written is None:
+    """Warn when the versions :func:`dump` recorded are not the running ones."""
+    if _VERSIONS_MEMBER not in archive.namelist():
         return  # written by skops.io.dump directly: nothing recorded to compare
-    version = written.get("sklearn_tpgmr") if isinstance(written, dict) else None
-    if version != __version__:
+    try:
+        written = json.loads(archive.read(_VERSIONS_MEMBER))
+    except ValueError:
+        written = None
+    if not isinstance(written, dict):
+        written = {}  # an unreadable record counts as an unknown version
+    if written.get("sklearn_tpgmr") != __version__:
         warnings.warn(
-            f"{name} was written by sklearn_tpgmr {version} (scikit-learn "
-            f"{written.get('scikit-learn') if isinstance(written, dict) else None}) and is "
-            f"loaded by sklearn_tpgmr {__version__} (scikit-learn {_versions()['scikit-learn']}): "
-            "the fitted state may not mean the same; refit, or load it with the version that "
-            "wrote it.",
+            f"{name} was written by sklearn_tpgmr {written.get('sklearn_tpgmr')} (scikit-learn "
+            f"{written.get('scikit-learn')}) and is loaded by sklearn_tpgmr {__version__} "
+            f"(scikit-learn {_versions()['scikit-learn']}): the fitted state may not mean the "
+            "same; refit, or load it with the version that wrote it.",
             UserWarning,
             stacklevel=3,
         )

@@ -199,6 +199,10 @@ def test_dump_records_the_version_and_load_warns_on_another(model, demos, tmp_pa
     ):
         loaded = load(old)
     assert_array_equal(loaded.predict(demos[1]), model.predict(demos[1]))
+    members["sklearn_tpgmr.json"] = b"not json"
+    unreadable = _write(tmp_path / "unreadable.skops", members)
+    with pytest.warns(UserWarning, match="written by sklearn_tpgmr None"):
+        load(unreadable)
 
 
 def test_damaged_files_are_named_with_their_problem(model, tmp_path):
