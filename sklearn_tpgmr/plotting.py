@@ -63,6 +63,28 @@ def _draw_frames(ax, frames, pockets, size, *, frame_indices=(0, -1)):
             _draw_pocket(ax, situation[j], d, color, size)
 
 
+def _frame_handles():
+    """Legend entries for the frames' pockets: start (red) and goal (blue)."""
+    from matplotlib.lines import Line2D
+
+    return [
+        Line2D([], [], color=START_COLOR, marker="o", ms=3, lw=2.0, label="start frame"),
+        Line2D([], [], color=GOAL_COLOR, marker="o", ms=3, lw=2.0, label="goal frame"),
+    ]
+
+
+def _label_plane(ax, prefix=""):
+    """Axis labels of a plane drawn in metres: ``x (m)``, ``y (m)`` (``prefix`` e.g. "local")."""
+    ax.set_xlabel(f"{prefix} x (m)".strip())
+    ax.set_ylabel(f"{prefix} y (m)".strip())
+
+
+def _legend(ax, *, extra=(), **kwargs):
+    """The axes' labelled artists, then the frames' entries."""
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=[*handles, *extra, *_frame_handles()], fontsize=8, **kwargs)
+
+
 def _demo_colors(n):
     """Distinct colours for demonstrations, avoiding the frames' red and blue."""
     from matplotlib import colormaps
@@ -111,7 +133,9 @@ def plot_demonstrations(X, frames, pockets):
         axes[0].plot(*demo.T, color=colors[m], lw=1.4)
         axes[0].annotate(str(m + 1), demo[0], textcoords="offset points", xytext=(4, 4), size=8)
     _draw_frames(axes[0], frames, pockets, size)
-    axes[0].set_title("Demonstrations (numbered): start frames red, goal blue")
+    axes[0].set_title("Demonstrations (numbered)")
+    _label_plane(axes[0])
+    _legend(axes[0], loc="best")
     local = to_local(X, frames)
     for ax, j, name, color in (
         (axes[1], 0, "start", START_COLOR),
@@ -119,10 +143,10 @@ def plot_demonstrations(X, frames, pockets):
     ):
         for demo, c in zip(local[:, :, j], colors, strict=True):
             ax.plot(*demo.T, color=c, lw=1.2)
-        ax.plot(0, 0, "o", color=color)
+        ax.plot(0, 0, "o", color=color, label=f"{name} frame's origin")
         ax.set_title(f"In the {name} frame's coordinates")
-        ax.set_xlabel("local x")
-        ax.set_ylabel("local y")
+        _label_plane(ax, "local")
+        ax.legend(loc="best", fontsize=8)
     for ax in axes:
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
@@ -160,7 +184,7 @@ def plot_reproductions(X, frames, reproductions, pockets, *, errors=None):
     >>> len(fig.axes)  # one panel per method
     2
     >>> [text.get_text() for text in fig.axes[0].get_legend().get_texts()]
-    ['demonstration', 'reproduction (left out)']
+    ['demonstration', 'reproduction (left out)', 'start frame', 'goal frame']
     """
     names = list(reproductions)
     fig = _figure(figsize=(4.3 * len(names), 4.4), layout="constrained")
@@ -184,7 +208,8 @@ def plot_reproductions(X, frames, reproductions, pockets, *, errors=None):
         ax.set_title(title)
         ax.set_aspect("equal", adjustable="box")
         ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
+        _label_plane(ax)
+        _legend(ax, loc="best")
     # Frame the demonstrations: a reproduction that flies off must not shrink the others.
     axes[0].set_xlim(lo[0], hi[0])
     axes[0].set_ylim(lo[1], hi[1])
@@ -260,14 +285,24 @@ def plot_grid_maps(grid, X=None):
                 interpolation="nearest",
             )
             if X is not None:
-                ax.plot(*np.asarray(X)[:, 0].T, "o", color="white", mec="black", ms=4)
-            ax.plot(*goal, "s", color=GOAL_COLOR, mec="white", ms=6)
+                ax.plot(
+                    *np.asarray(X)[:, 0].T,
+                    "o",
+                    color="white",
+                    mec="black",
+                    ms=4,
+                    label="demonstrated start",
+                )
+            ax.plot(*goal, "s", color=GOAL_COLOR, mec="white", ms=6, label="goal")
             m = grid["methods"][name]
             ax.set_title(f"{name}: {label.split(' (')[0]}\nmean {m[key + '_mean']:.3g}", fontsize=9)
+            ax.set_xlabel("start x (m)")
+            ax.set_ylabel("start y (m)")
         fig.colorbar(image, ax=axes[r, :].tolist(), label=label, shrink=0.9)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=2, fontsize=9)
     fig.suptitle(
-        "Extrapolation grid: start frame at each cell (demo-like orientation), goal fixed; "
-        "white dots: demonstrated starts"
+        "Extrapolation grid: the start frame at each cell (demo-like orientation), goal fixed"
     )
     return fig
 
@@ -305,17 +340,19 @@ def plot_grid_samples(grid, pockets, *, n_side=5):
     n = len(grid["x"])
     pick = np.unique(np.linspace(0, n - 1, min(n_side, n)).round().astype(int))
     idx = (pick[:, None] * n + pick[None, :]).ravel()
-    fig = _figure(figsize=(4.5 * len(names), 4.8), layout="constrained")
+    fig = _figure(figsize=(4.5 * len(names), 5.2), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(names), sharex=True, sharey=True))
     size = 0.03 * float(grid["x"][-1] - grid["x"][0])
     for ax, name in zip(axes, names, strict=True):
         traj = grid["methods"][name]["trajectories"][idx]
-        for t in traj:
-            ax.plot(*t.T, color="0.2", lw=0.9)
+        for k, t in enumerate(traj):
+            ax.plot(*t.T, color="0.2", lw=0.9, label="reproduction" if k == 0 else None)
         _draw_frames(ax, grid["frames"][idx], pockets, size)
         ax.set_title(f"{name}: sample of grid trajectories")
         ax.set_aspect("equal", adjustable="box")
         ax.grid(alpha=0.3)
+        _label_plane(ax)
+        _legend(ax, loc="best")
     fig.suptitle("Grid trajectories: each should leave its red frame and enter the blue goal")
     return fig
 
@@ -360,7 +397,8 @@ def plot_generalisation(result, pockets):
         ax.set_title(test)
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best", title="constraint error", title_fontsize=8)
+        _label_plane(ax)
+        _legend(ax, loc="best", title="constraint error", title_fontsize=8)
     fig.suptitle(
         "Generalisation: trajectories must leave the red frame and enter the blue one along "
         "their pockets"
@@ -553,9 +591,8 @@ def plot_grasp_errors(study, results, participants):
                 title=f"participant {p}: {m}, median {median:.2f} {results['units']}",
                 aspect="equal",
                 xlabel="x (m)",
+                ylabel="y (m)",
             )
-            if c == 0:
-                ax.set_ylabel("y (m)")
     axes[0, 0].legend(loc="upper left", fontsize="small", framealpha=0.9)
     fig.colorbar(points, ax=axes, label=f"grab error ({results['units']})")
     return fig
