@@ -87,17 +87,21 @@ fig, axes = plt.subplots(2, 3, figsize=(12, 8), sharex="row", sharey="row")
 for col, name in enumerate(methods):
     ax = axes[0, col]
     ax.set_title(f"{name}: held-out reproductions")
-    for x, y in zip(data.X, held_out[name], strict=True):
-        ax.plot(*x.T, color="0.7", lw=3)
-        ax.plot(*y.T, color=colors[name], lw=1.5)
+    for m, (x, y) in enumerate(zip(data.X, held_out[name], strict=True)):
+        ax.plot(*x.T, color="0.7", lw=3, label="demonstration" if m == 0 else None)
+        ax.plot(*y.T, color=colors[name], lw=1.5, label="reproduction" if m == 0 else None)
+    ax.legend(loc="best", fontsize=8)
     ax = axes[1, col]
     ax.set_title(f"{name}: new start frames")
-    for start, y in zip(starts, fitted[name].predict(new_frames), strict=True):
-        ax.plot(*y.T, color=colors[name], lw=1.2)
-        ax.plot(*start, "o", color="tab:red", ms=4)
-    ax.plot(*goal[:2, 2], "s", color="k", ms=6)
+    for k, (start, y) in enumerate(zip(starts, fitted[name].predict(new_frames), strict=True)):
+        ax.plot(*y.T, color=colors[name], lw=1.2, label="reproduction" if k == 0 else None)
+        ax.plot(*start, "o", color="tab:red", ms=4, label="new start" if k == 0 else None)
+    ax.plot(*goal[:2, 2], "s", color="k", ms=6, label="goal")
+    ax.legend(loc="best", fontsize=8)
 for ax in axes.ravel():
     ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
 fig.tight_layout()
 plt.show()
 

@@ -73,11 +73,12 @@ for r, (key, label, cmap, scale) in enumerate(rows):
     for c, (name, values) in enumerate(zip(methods, maps, strict=True)):
         ax = axes[r, c]
         image = ax.imshow(values, origin="lower", extent=extent, cmap=cmap, norm=norm)
-        ax.plot(*starts.T, "x", color="w", ms=5)
-        ax.plot(*goal, "s", color="k", ms=5)
+        ax.plot(*starts.T, "x", color="w", ms=5, label="demonstrated start")
+        ax.plot(*goal, "s", color="k", ms=5, label="goal")
         if r == 0:
             ax.set_title(name)
     fig.colorbar(image, ax=axes[r], label=label, shrink=0.9)
+fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncols=2)
 for ax in axes[-1]:
     ax.set_xlabel("start x (m)")
 for ax in axes[:, 0]:
@@ -99,14 +100,17 @@ plt.show()
 n = len(x)
 edge = [0, 5, 10, 15, 20]
 picks = [iy * n + ix for iy in edge for ix in edge if ix in (0, n - 1) or iy in (0, n - 1)]
-fig, axes = plt.subplots(1, 3, figsize=(12, 4.2), sharex=True, sharey=True)
+fig, axes = plt.subplots(1, 3, figsize=(12, 4.6), sharex=True, sharey=True, layout="constrained")
 for ax, name in zip(axes, methods, strict=True):
-    for i in picks:
+    for k, i in enumerate(picks):
         trajectory = grid["methods"][name]["trajectories"][i]
-        ax.plot(*trajectory.T, lw=1)
-        ax.plot(*grid["frames"][i, 0, :2, 2], "o", color="tab:red", ms=3)
-    ax.plot(*goal, "s", color="k", ms=5)
+        ax.plot(*trajectory.T, color="tab:gray", lw=1, label="reproduction" if k == 0 else None)
+        start = grid["frames"][i, 0, :2, 2]
+        ax.plot(*start, "o", color="tab:red", ms=3, label="start frame" if k == 0 else None)
+    ax.plot(*goal, "s", color="k", ms=5, label="goal")
     ax.set_title(name)
     ax.set_aspect("equal")
-fig.tight_layout()
+    ax.set_xlabel("x (m)")
+    ax.legend(loc="best", fontsize=8)
+axes[0].set_ylabel("y (m)")
 plt.show()

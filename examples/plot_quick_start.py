@@ -26,10 +26,10 @@ data = make_reaching(random_state=0)
 print(data.X.shape, data.frames.shape)
 
 
-def draw_frame(ax, frame, color, size=0.2):
+def draw_frame(ax, frame, color, size=0.2, label=None):
     """Draw a frame's origin and x-axis (long) and y-axis (short)."""
     origin, (x_axis, y_axis) = frame[:2, 2], frame[:2, :2].T
-    ax.plot(*origin, "o", color=color)
+    ax.plot(*origin, "o", color=color, label=label)
     ax.plot(*np.c_[origin, origin + size * x_axis], color=color, lw=2)
     ax.plot(*np.c_[origin, origin + 0.5 * size * y_axis], color=color, lw=1)
 
@@ -63,16 +63,18 @@ fig, axes = plt.subplots(1, 2, figsize=(10, 4.5), sharex=True, sharey=True)
 for ax, title in zip(axes, ["demonstrated situations", "new start frames"], strict=True):
     ax.set_title(title)
     ax.set_aspect("equal")
-    draw_frame(ax, goal, "tab:blue")
-for x, y, F in zip(data.X, reproductions, data.frames, strict=True):
-    axes[0].plot(*x.T, color="0.6", lw=3)
-    axes[0].plot(*y.T, color="tab:blue", lw=1.5)
-    draw_frame(axes[0], F[0], "tab:red")
-for y, F in zip(new_trajectories, new_frames, strict=True):
-    axes[1].plot(*y.T, color="tab:blue", lw=1.5)
-    draw_frame(axes[1], F[0], "tab:red")
+    draw_frame(ax, goal, "tab:blue", label="goal frame")
+for m, (x, y, F) in enumerate(zip(data.X, reproductions, data.frames, strict=True)):
+    first = m == 0
+    axes[0].plot(*x.T, color="0.6", lw=3, label="demonstration" if first else None)
+    axes[0].plot(*y.T, color="tab:blue", lw=1.5, label="reproduction" if first else None)
+    draw_frame(axes[0], F[0], "tab:red", label="start frame" if first else None)
+for k, (y, F) in enumerate(zip(new_trajectories, new_frames, strict=True)):
+    axes[1].plot(*y.T, color="tab:blue", lw=1.5, label="reproduction" if k == 0 else None)
+    draw_frame(axes[1], F[0], "tab:red", label="start frame" if k == 0 else None)
 axes[0].set_ylabel("y (m)")
 for ax in axes:
     ax.set_xlabel("x (m)")
+    ax.legend(loc="best", fontsize=8)
 fig.tight_layout()
 plt.show()

@@ -84,7 +84,7 @@ for name, p in poses.items():
     print(f"{name:8s} median grab error {np.nanmedian(errors[name]):5.2f} cm")
 
 norm = LogNorm(0.3, max(np.nanmax(e) for e in errors.values()))
-fig, axes = plt.subplots(1, 2, figsize=(10, 4.5), sharex=True, sharey=True)
+fig, axes = plt.subplots(1, 2, figsize=(10, 5.6), sharex=True, sharey=True, layout="constrained")
 for ax, (name, error) in zip(axes, errors.items(), strict=True):
     points = ax.scatter(*study.tray[:, :2].T, c=error, cmap="magma_r", norm=norm, s=90)
     ax.plot(
@@ -92,8 +92,8 @@ for ax, (name, error) in zip(axes, errors.items(), strict=True):
     )
     ax.set(title=f"{name}: grab error per plant", xlabel="x (m)", aspect="equal")
 axes[0].set_ylabel("y (m)")
-# below the maps, so that it covers no plant
-axes[0].legend(loc="upper left", bbox_to_anchor=(0.0, -0.13), fontsize="small", frameon=False)
+# Below the panels, not over the top row of plants.
+fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center")
 fig.colorbar(points, ax=axes, label="grab error (cm)")
 plt.show()
 
@@ -107,24 +107,18 @@ plt.show()
 corners = [0, 9, 90]
 fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharex=True, sharey=True)
 for ax, name in zip(axes, models, strict=True):
-    for demo in states:
-        ax.plot(demo[:, 0] / 100, demo[:, 2] / 100, color="0.75", lw=3)
-    for plant in corners:
+    for m, demo in enumerate(states):
+        label = "demonstration" if m == 0 else None
+        ax.plot(demo[:, 0] / 100, demo[:, 2] / 100, color="0.75", lw=3, label=label)
+    for k, plant in enumerate(corners):
         trajectory = poses[name][plant]
-        ax.plot(trajectory[:, 1], trajectory[:, 3], lw=1.5)
-        ax.plot(*study.tray[plant, [0, 2]], "v", color="k", ms=6)
-    ax.plot(study.bucket[0], study.bucket[2], "s", color="tab:green", ms=8)
+        ax.plot(trajectory[:, 1], trajectory[:, 3], lw=1.5, label=f"generated, plant {plant}")
+        label = "plant" if k == 0 else None
+        ax.plot(*study.tray[plant, [0, 2]], "v", color="k", ms=6, label=label)
+    ax.plot(study.bucket[0], study.bucket[2], "s", color="tab:green", ms=8, label="bucket")
     ax.set(title=name, xlabel="x (m)")
 axes[0].set_ylabel("z (m)")
-axes[1].legend(
-    handles=[
-        plt.Line2D([], [], color="0.75", lw=3, label="demonstrations"),
-        plt.Line2D([], [], ls="", marker="v", color="k", label="plant"),
-        plt.Line2D([], [], ls="", marker="s", color="tab:green", label="bucket"),
-    ],
-    loc="upper right",
-    fontsize="small",
-)
+axes[1].legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize="small")
 fig.tight_layout()
 plt.show()
 
@@ -152,11 +146,13 @@ print("\n".join(written[0].read_text().splitlines()[:4]))
 pose = poses["αTP-GMR"][plant]
 grab_step = adapter.critical_points(pose).index[1]
 fig, ax = plt.subplots(figsize=(7, 3))
-ax.plot(pose[:, 0], 100 * pose[:, 3], color="tab:blue")
-ax.axvline(pose[grab_step, 0], color="0.5", ls="--", lw=1)
+ax.plot(pose[:, 0], 100 * pose[:, 3], color="tab:blue", label="z")
+ax.axvline(pose[grab_step, 0], color="0.5", ls="--", lw=1, label="grab (hand crosses 0.5)")
 ax.set(xlabel="time (s)", ylabel="z (cm)", title=f"replayable trajectory for plant {plant}")
 hand = ax.twinx()
-hand.plot(pose[:, 0], pose[:, 8], color="tab:orange")
-hand.set_ylabel("hand signal", color="tab:orange")
+hand.plot(pose[:, 0], pose[:, 8], color="tab:orange", label="hand signal")
+hand.set_ylabel("hand signal (0 open, 1 closed)", color="tab:orange")
+lines = ax.get_legend_handles_labels()[0] + hand.get_legend_handles_labels()[0]
+ax.legend(handles=lines, loc="upper right", fontsize="small")
 fig.tight_layout()
 plt.show()

@@ -3,8 +3,8 @@
 The walker checks each figure that a plotting function of the package returns and each figure
 that a gallery example draws (run here with the non-interactive Agg backend):
 
-- every axes has an x and a y label (a colour bar: its label), unless it is switched off
-  (``ax.axis("off")``, e.g. an image panel);
+- every axes has an x and a y label (a colour bar: its label; axes sharing an axis: one of
+  them), unless it is switched off (``ax.axis("off")``, e.g. an image panel);
 - an axes drawing two or more styles of lines or markers has a legend (its own or the
   figure's);
 - no visible text (titles, labels, tick labels, legends, annotations) extends beyond the figure.
@@ -28,16 +28,6 @@ from matplotlib.text import Text  # noqa: E402
 from sklearn_tpgmr import plotting  # noqa: E402
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("plot_*.py"))
-#: Gallery examples whose own axes still lack labels or legends (issue 21, open): strict, so
-#: the test fails as soon as one is fixed and must leave this list.
-NOT_YET_LABELLED = {
-    "plot_compare_methods",
-    "plot_extrapolation_grid",
-    "plot_lqt_tracking",
-    "plot_quick_start",
-    "plot_save_load",
-    "plot_sawyer_pipeline",
-}
 
 
 def _is_colorbar(ax):
@@ -59,7 +49,9 @@ def _styles(ax):
 
 
 def _has_legend(ax):
-    return ax.get_legend() is not None or bool(ax.figure.legends)
+    """A legend on the axes, on the figure, or on an axes it shares x or y with (one per row)."""
+    siblings = ax.get_shared_x_axes().get_siblings(ax) + ax.get_shared_y_axes().get_siblings(ax)
+    return bool(ax.figure.legends) or any(a.get_legend() is not None for a in siblings)
 
 
 def figure_problems(fig, name):
@@ -73,9 +65,10 @@ def figure_problems(fig, name):
             if not (ax.get_ylabel() or ax.get_xlabel()):
                 problems.append(f"{where}: colour bar without a label")
             continue
-        if not ax.get_xlabel():
+        # Shared axes may label only the outer row / column.
+        if not any(a.get_xlabel() for a in ax.get_shared_x_axes().get_siblings(ax)):
             problems.append(f"{where}: no x label")
-        if not ax.get_ylabel():
+        if not any(a.get_ylabel() for a in ax.get_shared_y_axes().get_siblings(ax)):
             problems.append(f"{where}: no y label")
         styles = _styles(ax)
         if len(styles) > 1 and not _has_legend(ax):
@@ -174,19 +167,7 @@ def _other_plots():
 
 
 # -- the gallery ----------------------------------------------------------------------------
-@pytest.mark.parametrize(
-    "example",
-    [
-        pytest.param(
-            p,
-            marks=pytest.mark.xfail(strict=True, reason="issue 21: its own axes need labels")
-            if p.stem in NOT_YET_LABELLED
-            else (),
-        )
-        for p in EXAMPLES
-    ],
-    ids=lambda p: p.stem,
-)
+@pytest.mark.parametrize("example", EXAMPLES, ids=lambda p: p.stem)
 def test_gallery_example_figures(example, monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)  # examples may write files
     plt.close("all")
