@@ -131,6 +131,8 @@ html_theme_options = {
     "secondary_sidebar_items": ["page-toc", "sourcelink"],
 }
 html_sidebars = {"**": ["sidebar-nav-bs"]}
+html_static_path = ["_static"]
+html_css_files = ["custom.css"]  # wrap long names in the "On this page" sidebar
 
 # -- intersphinx --------------------------------------------------------------------------------
 # Inventories are fetched at build time. On a machine without network access every fetch would

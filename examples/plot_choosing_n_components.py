@@ -78,12 +78,14 @@ for col, (name, ks, bic, loo) in enumerate(
         ("horticulture (make_horticulture)", candidates_h, bic_h, loo_h),
     ]
 ):
-    axes[0, col].plot(ks, bic, "o-", color="tab:blue")
-    axes[0, col].axvline(ks[np.argmin(bic)], color="tab:blue", ls=":")
+    axes[0, col].plot(ks, bic, "o-", color="tab:blue", label="BIC")
+    axes[0, col].axvline(ks[np.argmin(bic)], color="tab:blue", ls=":", label="its minimum")
+    axes[0, col].legend(fontsize="small")
     axes[0, col].set_title(name)
     axes[0, col].set_ylabel("BIC (dimensionless, lower is better)")
-    axes[1, col].plot(ks, loo, "o-", color="tab:orange")
-    axes[1, col].axvline(ks[np.argmin(loo)], color="tab:orange", ls=":")
+    axes[1, col].plot(ks, loo, "o-", color="tab:orange", label="leave-one-out RMSE")
+    axes[1, col].axvline(ks[np.argmin(loo)], color="tab:orange", ls=":", label="its minimum")
+    axes[1, col].legend(fontsize="small")
     unit = "m" if col == 0 else "state units (cm, rad, hand)"
     axes[1, col].set_ylabel(f"LOO trajectory RMSE ({unit})")
     axes[1, col].set_xlabel("n_components K")

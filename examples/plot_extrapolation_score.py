@@ -66,11 +66,13 @@ error_norm = LogNorm(max(min(e.min() for e in errors), 1e-3), max(e.max() for e 
 for ax, (title, values, cmap) in zip(axes, panels, strict=True):
     norm = LogNorm(values.min(), values.max()) if cmap == "viridis" else error_norm
     image = ax.imshow(values, origin="lower", extent=extent, cmap=cmap, norm=norm)
-    ax.plot(*starts.T, "x", color="w", ms=6)
-    ax.plot(*goal, "s", color="k", ms=5)
+    ax.plot(*starts.T, "x", color="w", ms=6, label="demonstrated start")
+    ax.plot(*goal, "s", color="k", ms=5, label="goal")
     ax.set_title(title, fontsize=10)
     ax.set_xlabel("start x (m)")
-    fig.colorbar(image, ax=ax, shrink=0.85)
+    ax.legend(fontsize="small", loc="lower left")
+    label = title.split(";")[0]
+    fig.colorbar(image, ax=ax, shrink=0.85, label=label)
 axes[0].set_ylabel("start y (m)")
 fig.tight_layout()
 plt.show()

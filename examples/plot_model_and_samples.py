@@ -31,14 +31,14 @@ print(f"gamma_ = {model.gamma_:.3g}")
 # The components in every frame, and the fused model for the second demonstration's frames
 # -----------------------------------------------------------------------------------------
 # (the time stamps run from 0 to 1; the reaching data are in metres)
-plot_model(model, data.frames[1], time_unit="s (normalised)", fig=plt.figure())
+plot_model(model, data.frames[1], time_unit="normalised", fig=plt.figure())
 plt.show()
 
 # %%
 # The frame weights
 # -----------------
 plot_frame_weights(
-    model, time_unit="s (normalised)", ax=plt.figure(figsize=(7, 3.5), layout="constrained").gca()
+    model, time_unit="normalised", ax=plt.figure(figsize=(7, 3.5), layout="constrained").gca()
 )
 plt.show()
 
@@ -51,8 +51,9 @@ new[0, 1, :2, 2] += [0.5, -0.3]
 samples = model.sample(new, n_samples=20, random_state=0)
 mean = model.predict(new)[0]
 fig, ax = plt.subplots(figsize=(5.5, 5))
-for trajectory in samples[0]:
-    ax.plot(*trajectory.T, color="tab:gray", lw=0.7, alpha=0.7)
+for k, trajectory in enumerate(samples[0]):
+    label = "sample" if k == 0 else None
+    ax.plot(*trajectory.T, color="tab:gray", lw=0.7, alpha=0.7, label=label)
 ax.plot(*mean.T, color="tab:orange", lw=2, label="predict (mean)")
 ax.plot(*new[0, :, :2, 2].T, "s", color="k", ms=5, label="frame origins")
 ax.set_xlabel("x1 (m)")

@@ -113,9 +113,11 @@ def plot_model(model, frames=None, *, n_std=2.0, length_unit="m", time_unit="s",
         ax = axes[j]
         for k in range(K):
             mean, cov = model.means_[k, j, 1:3], model.covariances_[k, j, 1:3, 1:3]
-            _ellipse(ax, mean, cov, n_std, color=FRAME_COLORS[j % 6], lw=1.5)
+            label = f"component k ({n_std:g} σ), numbered" if k == 0 else None
+            _ellipse(ax, mean, cov, n_std, color=FRAME_COLORS[j % 6], lw=1.5, label=label)
             ax.annotate(str(k), mean, ha="center", va="center", fontsize=8)
-        ax.plot(0.0, 0.0, "+", color="k", ms=10)
+        ax.plot(0.0, 0.0, "+", color="k", ms=10, label=f"frame {j}'s origin")
+        ax.legend(fontsize=7, loc="best")
         ax.set_title(f"frame {j}: components ({n_std:g} σ)")
         ax.set_xlabel(f"local x1 in frame {j} ({length_unit})")
         ax.set_ylabel(f"local x2 in frame {j} ({length_unit})")

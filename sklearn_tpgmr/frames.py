@@ -206,7 +206,7 @@ def _broadcast_steps(frames, n_steps):
 
 
 def to_local(X, frames):
-    """Project demonstrations into every task frame: ``A_j^{-1} (x - b_j)`` (paper eq. 2).
+    """Project demonstrations into every task frame: :math:`A_j^{-1} (x - b_j)` (paper eq. 2).
 
     Parameters
     ----------

@@ -348,12 +348,26 @@ class TPGMR(
 
 
 class AlphaTPGMR(TPGMR):
-    """Relevance-weighted TP-GMR (αTP-GMR; Sena, Michael and Howard, IROS 2019).
+    r"""Relevance-weighted TP-GMR (αTP-GMR; Sena, Michael and Howard, IROS 2019).
 
     TP-GMR whose frames are weighted, at every step, by how consistently the demonstrations
-    behave in them: a Gaussian is fitted to the demonstrations' local coordinates at each step
-    and frame (eq. 6), and the weights ``α_{n,j} ∝ m(Σ̃_n^(j))^γ`` (eq. 7) scale the frames'
-    precisions in the product (eq. 5). γ is a hyper-parameter: set it, tune it with
+    behave in them: a Gaussian of covariance :math:`\tilde\Sigma_n^{(j)}` is fitted to the
+    demonstrations' local coordinates at each step :math:`n` and frame :math:`j` (eq. 6), and the
+    weights (eq. 7)
+
+    .. math::
+
+        \alpha_{n,j} = \frac{m(\tilde\Sigma_n^{(j)})^{\gamma}}
+                             {\sum_{k=1}^{P} m(\tilde\Sigma_n^{(k)})^{\gamma}}
+
+    scale the frames' precisions in the product of the moved Gaussians (eq. 5):
+
+    .. math::
+
+        \hat\Sigma_n^{-1} = \sum_{j=1}^{P} P \alpha_{n,j} \Sigma_{n,j}^{-1}, \qquad
+        \hat\mu_n = \hat\Sigma_n \sum_{j=1}^{P} P \alpha_{n,j} \Sigma_{n,j}^{-1} \mu_{n,j}.
+
+    γ is a hyper-parameter: set it, tune it with
     :class:`~sklearn.model_selection.GridSearchCV` or
     :class:`~sklearn_tpgmr.model_selection.GoldenSectionSearchCV`, or let ``gamma="auto"``
     minimise the reproduction cost of eq. (8)-(10) on the training demonstrations: a coarse

@@ -134,7 +134,14 @@ def smooth_frame_weights(weights, window=1):
 
 
 def frame_relevance_weights(log_m, gamma, window=1):
-    """Frame weights ``α`` of eq. (7) from log relevance measures.
+    r"""Frame weights ``α`` of eq. (7) from log relevance measures.
+
+    .. math::
+
+        \alpha_{n,j} = \frac{m(\tilde\Sigma_n^{(j)})^{\gamma}}
+                             {\sum_{k=1}^{P} m(\tilde\Sigma_n^{(k)})^{\gamma}}
+
+    computed as a softmax of :math:`\gamma \log m` over the frames.
 
     Parameters
     ----------
@@ -166,9 +173,10 @@ def frame_relevance_weights(log_m, gamma, window=1):
 
 
 def frame_importance(covariances):
-    """Frame importance of Alizadeh et al. (2014): normalised precision determinants.
+    r"""Frame importance of Alizadeh et al. (2014): normalised precision determinants.
 
-    ``F_{n,j} = |Σ_{n,j}^{-1}| / Σ_k |Σ_{n,k}^{-1}|`` (paper eq. 6), computed in log space. It is
+    :math:`F_{n,j} = |\Sigma_{n,j}^{-1}| / \sum_k |\Sigma_{n,k}^{-1}|` (paper eq. 6), computed
+    in log space. It is
     :func:`frame_relevance_weights` with the determinant measure and ``γ = -1``.
 
     Parameters
@@ -194,7 +202,15 @@ def frame_importance(covariances):
 
 
 def weighted_trajectory_cost(y_true, y_pred, covariances, weighting="covariance", normalize=True):
-    """The γ cost of eq. (8)-(10): ``Σ_m Σ_n σ_{m,n} ||e_{m,n}||²``.
+    r"""The γ cost of eq. (8)-(10), a weighted sum of squared reproduction errors.
+
+    .. math::
+
+        J(\gamma) = \sum_{m} \sum_{n} \sigma_{m,n} \lVert e_{m,n} \rVert^2, \qquad
+        \sigma_{m,n} = \frac{\lVert \Sigma_{m,n} \rVert}{\sum_{n'} \lVert \Sigma_{m,n'} \rVert}
+
+    with :math:`e_{m,n}` the error of demonstration :math:`m`'s reproduction at step :math:`n`
+    and :math:`\Sigma_{m,n}` the covariance of the generated point.
 
     Parameters
     ----------

@@ -160,7 +160,7 @@ def _other_plots():
     X, F = make_demos(4, 30)
     model = AlphaTPGMR(3, gamma=-1.0).fit(X, F)
     if hasattr(plotting, "plot_model"):
-        makers["plot_model"] = lambda: plotting.plot_model(model, X, F)
+        makers["plot_model"] = lambda: plotting.plot_model(model, F[0])
     if hasattr(plotting, "plot_frame_weights"):
         makers["plot_frame_weights"] = lambda: plotting.plot_frame_weights(model)
     return makers
