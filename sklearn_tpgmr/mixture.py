@@ -23,6 +23,7 @@ from . import _gaussian as G
 from ._base import DemonstrationTagsMixin
 from ._blas import single_thread_blas
 from ._criteria import TPGMMCriteriaMixin
+from ._docstrings import fill_doc
 from ._em import MIN_ITER, normalize_log_prob, run_em
 from ._validation import (
     MAX_ABS_VALUE,
@@ -509,6 +510,7 @@ class TPGMMFitMixin:
         return frames, data
 
 
+@fill_doc
 class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMixin, BaseEstimator):
     """Task-parameterised Gaussian mixture model fitted by EM over frames.
 
@@ -517,20 +519,14 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
 
     Parameters
     ----------
-    n_components : int, default=3
-        Number of mixture components ``K``.
-    times : array-like of shape (n_steps,), default=None
-        Time stamps of the steps; ``None`` means ``np.linspace(0, 1, n_steps)``.
+    {n_components}
+    {times}
     init_params : {"time", "kmeans", "random"}, default="time"
         ``"time"``: K equal time bins (PbDlib's ``init_tensorGMM_timeBased``); ``"kmeans"``:
         k-means on the stacked local data; ``"random"``: random responsibilities.
     reg_covar : float, default=1e-4
         Added to every covariance diagonal; see ``reg_covar_scale`` for its units.
-    reg_covar_init : float, default=None
-        Added to the diagonals of the initial covariances instead, when given (``None``:
-        ``reg_covar``), in the same units. PbDlib regularises its time-based initialisation
-        with 1e-4 and its EM with 1e-8 (the authors' αTP-GMR demo):
-        ``reg_covar_init=1e-4, reg_covar=1e-8`` reproduces it.
+    {reg_covar_init}
     reg_covar_scale : {"absolute", "relative"}, default="absolute"
         ``"absolute"``: ``reg_covar`` is in the units of the local data ``[t, local x]`` and
         added as is (PbDlib's convention). The model then depends on the units: positions in
@@ -540,13 +536,9 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
         the local coordinates), so that a change of units of the positions or of the times
         scales the fitted model and its outputs exactly with it. The regulariser used is
         ``reg_covar_``.
-    tol : float, default=1e-5
-        EM stops when the average log-likelihood improves by less than ``tol`` (after 5
-        iterations, as PbDlib).
-    max_iter : int, default=100
-        Most EM iterations.
-    random_state : int, RandomState instance or None, default=None
-        Seeds ``"kmeans"`` and ``"random"`` initialisation.
+    {tol}
+    {max_iter}
+    {random_state}
     verbose : int, default=0
         Print the log-likelihood at every iteration when positive.
 

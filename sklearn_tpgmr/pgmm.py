@@ -19,6 +19,7 @@ from sklearn.utils.validation import check_is_fitted
 from . import _gaussian as G
 from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
 from ._criteria import PGMMCriteriaMixin
+from ._docstrings import fill_doc
 from ._em import run_em
 from ._validation import (
     N_JOBS,
@@ -232,6 +233,7 @@ def _fit_pgmm(xi, situations, estimator):
     return {"weights": weights, "centers_coef": coef, "covariances": covariances, **diagnostics}
 
 
+@fill_doc
 class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, BaseEstimator):
     """Parametric Gaussian mixture model with GMR on time (the paper's mPGMM baseline).
 
@@ -243,10 +245,8 @@ class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, BaseEstimator):
 
     Parameters
     ----------
-    n_components : int, default=3
-        Number of mixture components ``K``.
-    times : array-like of shape (n_steps,), default=None
-        Time stamps of the demonstrations' steps; ``None`` means ``np.linspace(0, 1, n_steps)``.
+    {n_components}
+    {times}
     task_parameters : {"position_orientation", "position"}, default="position_orientation"
         What of the frames enters ``Ω``: every frame's origin and the columns of its ``A``, or
         only the origins; a constant 1 is always appended (see :func:`task_parameter_vector`).
@@ -262,19 +262,12 @@ class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, BaseEstimator):
     init_params : {"time", "kmeans", "random"}, default="time"
         Initialisation of the GMM on the global data that starts EM (``"time"``: PbDlib's equal
         time bins). Its means become the constant column of each ``Z_i``, the other columns 0.
-    random_state : int, RandomState instance or None, default=None
-        Seeds ``"kmeans"`` and ``"random"`` initialisation.
+    {random_state}
     verbose : int, default=0
         Print the log-likelihood at every EM iteration (of the initial GMM, then of the PGMM)
         when positive, with the time each took when 2 or more.
-    batch_size : int or "auto", default="auto"
-        Queries reproduced together by ``predict``; ``"auto"`` keeps the temporary arrays of a
-        chunk to a few megabytes, so that memory grows with the output only. Results do not
-        depend on it.
-    n_jobs : int, default=None
-        Parallel jobs over the chunks of queries in ``predict`` (joblib, threads by default);
-        ``-1`` uses all processors. ``None`` means 1 even inside a joblib context (the chunks
-        are too fine-grained to send to other workers).
+    {batch_size}
+    {n_jobs}
 
     Attributes
     ----------

@@ -20,6 +20,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
 from ._criteria import TPGMMCriteriaMixin
+from ._docstrings import fill_doc
 from ._fusion import FUSIONS, checked_inverse, frame_maps
 from ._gamma_search import tune_gamma
 from ._sampling import TrajectorySamplingMixin
@@ -48,6 +49,7 @@ __all__ = ["TPGMR", "AlphaTPGMR"]
 _CHUNK_DOUBLES = 2**17
 
 
+@fill_doc
 class TPGMR(
     TPGMMCriteriaMixin,
     TrajectorySamplingMixin,
@@ -63,11 +65,8 @@ class TPGMR(
 
     Parameters
     ----------
-    n_components : int, default=3
-        Number of mixture components ``K``.
-    times : array-like of shape (n_steps,), default=None
-        Time stamps of the demonstrations' steps; ``None`` means ``np.linspace(0, 1, n_steps)``.
-        (PbDlib's reaching demo uses ``1e-3 * np.arange(1, 201)``.)
+    {n_components}
+    {times}
     fusion : {"product", "gmr"}, default="product"
         Order of the reproduction: ``"product"`` fuses the frames' components then regresses on
         time (paper eq. 3); ``"gmr"`` regresses in each frame then fuses (PbDlib's demo).
@@ -76,9 +75,7 @@ class TPGMR(
     reg_covar : float, default=1e-4
         Added to every covariance diagonal in EM and, with ``fusion="gmr"``, to each frame's GMR
         output covariance before the product; see ``reg_covar_scale`` for its units.
-    reg_covar_init : float, default=None
-        Added to the initial covariances instead, when given (``None``: ``reg_covar``); see
-        :class:`TPGMM` (PbDlib: ``reg_covar_init=1e-4, reg_covar=1e-8``).
+    {reg_covar_init}
     reg_covar_scale : {"absolute", "relative"}, default="absolute"
         ``"absolute"``: ``reg_covar`` is in the units of the local data ``[t, local x]``
         (PbDlib's convention), so the reproductions depend on the units: scaling the positions
@@ -86,25 +83,13 @@ class TPGMR(
         regulariser's effect, which grows as ``s`` shrinks. ``"relative"``: ``reg_covar`` is a
         fraction of the data's variance (see :class:`TPGMM`), and the reproductions scale
         exactly with the positions (and do not change when the times are rescaled).
-    tol : float, default=1e-5
-        EM convergence threshold on the average log-likelihood.
-    max_iter : int, default=100
-        Most EM iterations.
-    random_state : int, RandomState instance or None, default=None
-        Seeds ``"kmeans"`` and ``"random"`` initialisation.
+    {tol}
+    {max_iter}
+    {random_state}
     verbose : int, default=0
         EM progress messages when positive.
-    batch_size : int or "auto", default="auto"
-        Queries reproduced together by ``predict``. ``"auto"`` sizes the chunks so that their
-        temporary arrays stay within a few megabytes (about the CPU cache, where the
-        reproduction runs fastest); memory then grows only with the output, e.g. 10,000
-        trajectories of 200 two-dimensional steps take 32 MB (96 MB with ``return_cov``).
-        Results do not depend on it.
-    n_jobs : int, default=None
-        Parallel jobs over the chunks of queries in ``predict`` (joblib, threads by default;
-        ``joblib.parallel_config`` selects another backend); ``-1`` uses all processors.
-        ``None`` means 1 even inside a joblib context: the chunks are too fine-grained to be
-        sent to other workers, e.g. from within tasks that already run on a Dask cluster.
+    {batch_size}
+    {n_jobs}
 
     Attributes
     ----------
@@ -347,6 +332,7 @@ class TPGMR(
         return (mean, cov) if return_cov else mean
 
 
+@fill_doc
 class AlphaTPGMR(TPGMR):
     r"""Relevance-weighted TP-GMR (αTP-GMR; Sena, Michael and Howard, IROS 2019).
 
@@ -379,8 +365,7 @@ class AlphaTPGMR(TPGMR):
 
     Parameters
     ----------
-    n_components : int, default=3
-        Number of mixture components ``K``.
+    {n_components}
     gamma : float or "auto", default="auto"
         Exponent of the relevance measure. With the formula as written, ``γ < 0`` favours the
         frame whose demonstrations vary least and ``γ = 0`` gives uniform weights; ``"auto"``
@@ -419,38 +404,24 @@ class AlphaTPGMR(TPGMR):
         demonstration (it needs at least 3).
     xatol : float, default=1e-4
         Absolute tolerance on γ of the golden-section search (MATLAB ``fminbnd``'s default).
-    times : array-like of shape (n_steps,), default=None
-        Time stamps of the demonstrations' steps; ``None`` means ``np.linspace(0, 1, n_steps)``.
+    {times}
     fusion : {"product", "gmr"}, default="product"
         Order of the reproduction (see :class:`TPGMR`).
     init_params : {"time", "kmeans", "random"}, default="time"
         EM initialisation.
     reg_covar : float, default=1e-4
         EM covariance regularisation (see :class:`TPGMR`).
-    reg_covar_init : float, default=None
-        Regularisation of the initial covariances (``None``: ``reg_covar``; see :class:`TPGMM`).
+    {reg_covar_init}
     reg_covar_scale : {"absolute", "relative"}, default="absolute"
         Units of ``reg_covar`` and ``relevance_reg``: as given, or fractions of the data's
         variance (see :class:`TPGMR`).
-    tol : float, default=1e-5
-        EM convergence threshold.
-    max_iter : int, default=100
-        Most EM iterations.
-    random_state : int, RandomState instance or None, default=None
-        Seeds ``"kmeans"`` and ``"random"`` initialisation.
+    {tol}
+    {max_iter}
+    {random_state}
     verbose : int, default=0
         Progress messages when positive.
-    batch_size : int or "auto", default="auto"
-        Queries reproduced together by ``predict``. ``"auto"`` sizes the chunks so that their
-        temporary arrays stay within a few megabytes (about the CPU cache, where the
-        reproduction runs fastest); memory then grows only with the output, e.g. 10,000
-        trajectories of 200 two-dimensional steps take 32 MB (96 MB with ``return_cov``).
-        Results do not depend on it.
-    n_jobs : int, default=None
-        Parallel jobs over the chunks of queries in ``predict`` (joblib, threads by default;
-        ``joblib.parallel_config`` selects another backend); ``-1`` uses all processors.
-        ``None`` means 1 even inside a joblib context: the chunks are too fine-grained to be
-        sent to other workers, e.g. from within tasks that already run on a Dask cluster.
+    {batch_size}
+    {n_jobs}
 
     Attributes
     ----------
