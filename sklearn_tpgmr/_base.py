@@ -9,6 +9,29 @@ from ._validation import check_demos, check_frames
 from .metrics import trajectory_rmse
 
 
+def check_fitted_input(model, X, frames, *, fitted="was fitted on", needs="the likelihood"):
+    """Demonstrations and frames checked against a fitted model: features, frames, time steps.
+
+    What ``score``, ``score_samples``, ``bic`` and ``aic`` all need: ``X`` with the model's
+    features sampled at its ``times_``, and frames matching both. Returns ``(X, frames)``.
+    """
+    check_is_fitted(model)
+    X = check_demos(X, n_features=model.n_features_in_)
+    if X.shape[1] != model.times_.shape[0]:
+        raise ValueError(
+            f"X has {X.shape[1]} steps, but the model {fitted} {model.times_.shape[0]} (its "
+            f"times_); {needs} needs demonstrations sampled at the fitted time stamps."
+        )
+    frames = check_frames(
+        frames,
+        n_demos=X.shape[0],
+        n_steps=X.shape[1],
+        n_features=model.n_features_in_,
+        n_frames=model.n_frames_in_,
+    )
+    return X, frames
+
+
 class DemonstrationTagsMixin:
     """Tags of estimators fitted on 3-D demonstrations with the frames passed where ``y`` goes."""
 
@@ -42,20 +65,7 @@ class TrajectoryRegressorMixin(DemonstrationTagsMixin, RegressorMixin):
         score : float
             ``-trajectory_rmse(X, self.predict(frames))``.
         """
-        check_is_fitted(self)
-        X = check_demos(X, n_features=self.n_features_in_)
-        if X.shape[1] != self.times_.shape[0]:
-            raise ValueError(
-                f"X has {X.shape[1]} steps, but the model reproduces {self.times_.shape[0]} "
-                "(its times_); score needs demonstrations sampled at the fitted time stamps."
-            )
-        frames = check_frames(
-            frames,
-            n_demos=X.shape[0],
-            n_steps=X.shape[1],
-            n_features=self.n_features_in_,
-            n_frames=self.n_frames_in_,
-        )
+        X, frames = check_fitted_input(self, X, frames, fitted="reproduces", needs="score")
         return -trajectory_rmse(X, self.predict(frames))
 
 

@@ -9,10 +9,9 @@ import textwrap
 
 import numpy as np
 from scipy.special import logsumexp
-from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
-from ._validation import check_demos, check_frames
+from ._base import check_fitted_input
 
 __all__ = ["PGMMCriteriaMixin", "TPGMMCriteriaMixin", "moved_components"]
 
@@ -85,21 +84,7 @@ class _InformationCriteriaMixin:
     ``_n_parameters()``."""
 
     def _checked(self, X, frames):
-        check_is_fitted(self)
-        X = check_demos(X, n_features=self.n_features_in_)
-        if X.shape[1] != self.times_.shape[0]:
-            raise ValueError(
-                f"X has {X.shape[1]} steps, but the model was fitted on {self.times_.shape[0]} "
-                "(its times_); the likelihood needs demonstrations sampled at those time stamps."
-            )
-        frames = check_frames(
-            frames,
-            n_demos=X.shape[0],
-            n_steps=X.shape[1],
-            n_features=self.n_features_in_,
-            n_frames=self.n_frames_in_,
-        )
-        return X, frames
+        return check_fitted_input(self, X, frames)
 
     def bic(self, X, frames):
         """Bayesian information criterion of the model on demonstrations: lower is better.

@@ -17,10 +17,9 @@ from sklearn.cluster import KMeans
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
-from sklearn.utils.validation import check_is_fitted
 
 from . import _gaussian as G
-from ._base import DemonstrationTagsMixin
+from ._base import DemonstrationTagsMixin, check_fitted_input
 from ._blas import single_thread_blas
 from ._criteria import TPGMMCriteriaMixin
 from ._docstrings import fill_doc
@@ -656,21 +655,8 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
 
     def score_samples(self, X, frames):
         """Log-likelihood of every step of every demonstration, ``(n_demos, n_steps)``."""
-        check_is_fitted(self)
-        X = check_demos(X, n_features=self.n_features_in_)
-        frames = check_frames(
-            frames,
-            n_demos=X.shape[0],
-            n_steps=X.shape[1],
-            n_features=self.n_features_in_,
-            n_frames=self.n_frames_in_,
-        )
-        times = self.times_ if X.shape[1] == self.times_.shape[0] else None
-        if times is None:
-            raise ValueError(
-                f"X has {X.shape[1]} steps, but the model was fitted on {self.times_.shape[0]}."
-            )
-        data = local_data(X, frames, times)
+        X, frames = check_fitted_input(self, X, frames)
+        data = local_data(X, frames, self.times_)
         log_prob = _estimate_log_prob(data, self.weights_, self.means_, self.covariances_)
         return logsumexp(log_prob, axis=1).reshape(X.shape[:2])
 
