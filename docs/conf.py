@@ -12,6 +12,7 @@ import importlib
 import inspect
 import os
 import pkgutil
+import re
 import sys
 import urllib.request
 from concurrent.futures import ThreadPoolExecutor
@@ -117,9 +118,38 @@ def _resolve_alias(app, env, node, contnode):
     )
 
 
+_BACKLINK = re.compile(r'href="([^"#]*gen_modules/([\w.]+)\.html)#([\w.]+)"')
+
+
+def _fix_viewcode_backlinks(app, exception):
+    """Point the "[docs]" links of the source pages at the anchors the API pages really have.
+
+    viewcode keeps one module name per source file for those links: the first one it met, e.g.
+    ``sklearn_tpgmr`` for ``mixture.py`` (``sklearn_tpgmr.TPGMM``), which is wrong for a name
+    documented under its own module (``sklearn_tpgmr.mixture.local_data``). Each link's target
+    page is named after the documented object, so its anchor is rebuilt from it.
+    """
+    if exception is not None or app.builder.format != "html":
+        return
+
+    def fix(match):
+        href, page, anchor = match.groups()
+        name, parts = page.rpartition(".")[2], anchor.split(".")
+        if anchor.startswith(page) or name not in parts:
+            return match.group(0)
+        return f'href="{href}#{".".join([page, *parts[parts.index(name) + 1 :]])}"'
+
+    for source in (Path(app.outdir) / "_modules").rglob("*.html"):
+        text = source.read_text(encoding="utf-8")
+        fixed = _BACKLINK.sub(fix, text)
+        if fixed != text:
+            source.write_text(fixed, encoding="utf-8")
+
+
 def setup(app):
     app.connect("autodoc-skip-member", _skip_sklearn_member)
     app.connect("missing-reference", _resolve_alias)
+    app.connect("build-finished", _fix_viewcode_backlinks)
 
 
 # -- HTML ---------------------------------------------------------------------------------------
@@ -168,6 +198,12 @@ intersphinx_timeout = 10  # a reachable site that then stalls must not hang the 
 if len(intersphinx_mapping) < len(_INTERSPHINX):
     missing = sorted(set(_INTERSPHINX) - set(intersphinx_mapping))
     print(f"[sklearn_tpgmr docs] intersphinx off for unreachable sites: {', '.join(missing)}")
+
+# -- linkcheck ----------------------------------------------------------------------------------
+# CI runs ``sphinx-build -b linkcheck`` for the internal links (files, labels) only: external
+# sites may be unreachable from where the docs are built. .ci/check_links.py checks the anchors of
+# the built HTML (the "[source]" links included).
+linkcheck_ignore = [r"https?://", r"mailto:"]
 
 # -- sphinx-gallery -----------------------------------------------------------------------------
 sphinx_gallery_conf = {

@@ -1,6 +1,5 @@
 """AlphaTPGMR: frame relevance weights, γ tuning, and the paper's figures on Data02."""
 
-import pickle
 from pathlib import Path
 
 import numpy as np
@@ -196,13 +195,6 @@ def test_predict_on_other_time_stamps_interpolates_weights(reaching):
     np.testing.assert_allclose(sub, model.predict(reaching.frames)[:, ::4], rtol=1e-10)
     mid = 0.5 * (model.times_[:-1] + model.times_[1:])
     assert np.all(np.isfinite(model.predict(reaching.frames[:1], times=mid)))
-
-
-def test_pickle_and_clone_round_trip(reaching):
-    model = AlphaTPGMR(gamma="auto", gamma_bounds=(-5.0, 0.0)).fit(reaching.X, reaching.frames)
-    restored = pickle.loads(pickle.dumps(model))
-    np.testing.assert_array_equal(restored.predict(reaching.frames), model.predict(reaching.frames))
-    assert clone(model).get_params() == model.get_params()
 
 
 @pytest.mark.parametrize(

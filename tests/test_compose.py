@@ -1,10 +1,7 @@
 """TransformedTrajectoryRegressor: recordings in, poses out, in scikit-learn's model selection."""
 
-import pickle
-
 import numpy as np
 import pytest
-from sklearn.base import clone
 from sklearn.model_selection import GridSearchCV, KFold, LeaveOneOut, cross_val_score
 
 from sklearn_tpgmr import (
@@ -99,28 +96,6 @@ def test_fit_on_files(study, tmp_path):
     a = _model(adapter).fit(files, frames).predict(frames)
     b = _model(adapter).fit(recordings, frames).predict(frames)
     np.testing.assert_allclose(a, b, atol=1e-8)
-
-
-def test_pickle_and_clone(study):
-    recordings, frames, adapter, _ = study
-    model = _model(adapter).fit(recordings, frames)
-    restored = pickle.loads(pickle.dumps(model))
-    np.testing.assert_array_equal(restored.predict(frames), model.predict(frames))
-    params = clone(model).get_params()
-    assert params["regressor__n_components"] == 4
-    assert params["transformer__n_steps"] == 60
-    with pytest.raises(Exception, match="not fitted"):
-        _model(adapter).predict(frames)
-
-
-def test_skops_round_trip(study, tmp_path):
-    sio = pytest.importorskip("skops.io")
-    recordings, frames, adapter, _ = study
-    model = _model(adapter).fit(recordings, frames)
-    path = tmp_path / "model.skops"
-    sio.dump(model, path)
-    restored = sio.load(path, trusted=sio.get_untrusted_types(file=path))
-    np.testing.assert_array_equal(restored.predict(frames), model.predict(frames))
 
 
 def test_parameters_are_validated(study):

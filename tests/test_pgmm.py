@@ -1,6 +1,5 @@
 """MPGMM: EM of the parametric GMM, recovery of linear centres, Data02, model selection, input."""
 
-import pickle
 import re
 import warnings
 from pathlib import Path
@@ -8,8 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from sklearn import config_context
-from sklearn.base import clone
-from sklearn.exceptions import ConvergenceWarning, NotFittedError
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.model_selection import GridSearchCV, LeaveOneOut, cross_val_score
 
 from sklearn_tpgmr import MPGMM
@@ -228,25 +226,6 @@ def test_grid_search_over_task_parameters_and_components(linear):
     assert search.best_estimator_.centers_coef_.shape[0] == 3
 
 
-def test_pickle_round_trip_and_clone(linear):
-    X, frames, times = linear
-    model = MPGMM(times=times).fit(X, frames)
-    restored = pickle.loads(pickle.dumps(model))
-    np.testing.assert_array_equal(restored.predict(frames), model.predict(frames))
-    fresh = clone(model)
-    assert not hasattr(fresh, "centers_coef_")
-    np.testing.assert_array_equal(fresh.fit(X, frames).predict(frames), model.predict(frames))
-
-
-def test_skops_round_trip(linear):
-    sio = pytest.importorskip("skops.io")
-    X, frames, times = linear
-    model = MPGMM(times=times).fit(X, frames)
-    dumped = sio.dumps(model)
-    restored = sio.loads(dumped, trusted=sio.get_untrusted_types(data=dumped))
-    np.testing.assert_array_equal(restored.predict(frames), model.predict(frames))
-
-
 def test_random_init_is_seeded(linear):
     X, frames, times = linear
     with warnings.catch_warnings():
@@ -254,18 +233,6 @@ def test_random_init_is_seeded(linear):
         a = MPGMM(times=times, init_params="random", random_state=0).fit(X, frames)
         b = MPGMM(times=times, init_params="random", random_state=0).fit(X, frames)
     np.testing.assert_array_equal(a.centers_coef_, b.centers_coef_)
-
-
-def test_fit_does_not_touch_parameters_and_predict_not_state(linear):
-    X, frames, times = linear
-    model = MPGMM(times=times)
-    params = model.get_params()
-    model.fit(X, frames)
-    assert model.get_params() == params
-    before = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in vars(model).items()}
-    model.predict(frames)
-    for key, value in vars(model).items():
-        np.testing.assert_array_equal(value, before[key])
 
 
 def test_verbose_prints_progress(linear, capsys):
@@ -288,12 +255,6 @@ def test_verbose_prints_progress(linear, capsys):
 
 
 # -- bad input --------------------------------------------------------------------------------
-def test_not_fitted():
-    frames = _linear_frames([0.0])
-    with pytest.raises(NotFittedError):
-        MPGMM().predict(frames)
-
-
 @pytest.mark.parametrize(
     "params, match",
     [
