@@ -53,12 +53,18 @@ def horticulture_models(n_components=5):
     ['TP-GMR', 'αTP-GMR']
     >>> [(m.n_components, m.fusion) for m in models.values()]
     [(4, 'gmr'), (4, 'gmr')]
-    >>> models["αTP-GMR"].smoothing_window
-    31
+    >>> models["αTP-GMR"].smoothing_window, models["αTP-GMR"].gamma_grid
+    (31, 0)
     """
     return {
         "TP-GMR": TPGMR(n_components=n_components, fusion="gmr"),
-        "αTP-GMR": AlphaTPGMR(n_components=n_components, fusion="gmr", smoothing_window=31),
+        # The paper's bounded γ search (fminbnd), as the study used: its figures stay reproduced.
+        # The package default (gamma_grid=25) gives a median grab error of 2.65 cm against 1.66
+        # here on the simulated study: the global minimum of the training cost is not the
+        # γ that generalises best on this data (see the tuning page).
+        "αTP-GMR": AlphaTPGMR(
+            n_components=n_components, fusion="gmr", smoothing_window=31, gamma_grid=0
+        ),
     }
 
 
