@@ -202,6 +202,11 @@ def _is_integer_parameter(estimator, name):
     return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
+# BaseSearchCV.fit calls _check_input_parameters after validating the parameters from
+# scikit-learn 1.7 on; GoldenSectionSearchCV.fit calls it itself on older versions.
+_SEARCH_CHECKS_INPUT = hasattr(BaseSearchCV, "_check_input_parameters")
+
+
 class GoldenSectionSearchCV(BaseSearchCV):
     """Bounded golden-section search of one continuous hyper-parameter by cross-validation.
 
@@ -383,6 +388,9 @@ class GoldenSectionSearchCV(BaseSearchCV):
         -------
         self : GoldenSectionSearchCV
         """
+        if not _SEARCH_CHECKS_INPUT:  # scikit-learn 1.6: BaseSearchCV.fit has no such hook
+            self._validate_params()
+            self._check_input_parameters(X, y, params)
         return super().fit(X, y, **params)
 
     def _check_input_parameters(self, X, y, split_params):
