@@ -8,6 +8,7 @@ line and the column of the problem; a correct file never takes that path.
 
 import codecs
 import csv
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -153,6 +154,16 @@ class CsvTable:
     def _loadtxt(self, spec, hand_as_text):
         index = [self.header.index(name) for name, _ in spec]
         dtype = np.dtype([(f"c{k}", self._dtype(*s, hand_as_text)) for k, s in enumerate(spec)])
+        with warnings.catch_warnings():
+            # NumPy < 1.25 truncates "0.01" into an integer column with only a warning (later
+            # versions raise): make it the ValueError that sends the column to the slow path.
+            warnings.simplefilter("error", DeprecationWarning)
+            try:
+                return self._loadtxt_as(index, dtype)
+            except DeprecationWarning as exc:
+                raise ValueError(str(exc)) from None
+
+    def _loadtxt_as(self, index, dtype):
         return np.loadtxt(
             self.path,
             delimiter=",",
