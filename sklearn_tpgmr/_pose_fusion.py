@@ -21,8 +21,6 @@ frame at fit time, moves each step's Gaussian and multiplies over frames.
 import numpy as np
 
 from . import _gaussian as G
-from ._pose_em import pose_frames
-from .frames import split
 from .manifold import (
     FRECHET_TOL,
     _rotation_matrix,
@@ -135,13 +133,6 @@ def manifold_gmr(log_weights, mean_e, mean_q, cov, times, return_cov=True):
     return out_e, out_q, G.symmetrize(np.einsum("...k,...kij->...ij", h, total))
 
 
-def _frame_maps(frames, layout):
-    """``A`` (Euclidean block), ``b`` and the rotation ``q_A`` of validated frames."""
-    frames_e, q_frames = pose_frames(frames, layout)
-    A, b = split(frames_e)
-    return A, b, q_frames
-
-
 def _move_precision(prec, A, with_time):
     """``Mᵀ Λ M`` with ``M = diag([1,] A⁻¹, I3)``: a precision moved by a frame."""
     B = np.linalg.inv(A)
@@ -169,9 +160,9 @@ class PoseProductFusion:
         """``state`` for other time stamps."""
         return {**state, "times": times}
 
-    def move(self, state, layout, frames):
-        """Components moved by frames ``(Q, S, P, ...)``: ``(Q, S, K, P, ...)`` arrays."""
-        A, b, qA = (x[:, :, None] for x in _frame_maps(frames, layout))  # (Q, S, 1, P, ...)
+    def move(self, state, A, b, qA):
+        """Components moved by frames ``A, b, q_A`` ``(Q, S, P, ...)``: ``(Q, S, K, P, ...)``."""
+        A, b, qA = (x[:, :, None] for x in (A, b, qA))  # (Q, S, 1, P, ...)
         mean_e = state["means_e"]  # (K, P, 1 + e)
         spatial = np.einsum("...ij,...j->...i", A, mean_e[..., 1:]) + b  # (Q, S, K, P, e)
         t = np.broadcast_to(mean_e[..., :1], spatial.shape[:-1] + (1,))
@@ -208,9 +199,8 @@ class PoseGMRFusion:
         """``state`` for other time stamps (the frames' GMR outputs there)."""
         return self.prepare(layout, weights, means_e, means_q, covariances, reg_covar, times)
 
-    def move(self, state, layout, frames):
+    def move(self, state, A, b, qA):
         """Each frame's per-step output moved by frames ``(Q, S, P, ...)``: ``(Q, T, P, ...)``."""
-        A, b, qA = _frame_maps(frames, layout)  # (Q, S, P, ...)
         m_e = np.swapaxes(state["means_e"], 0, 1)  # (T, P, e)
         moved_e = np.einsum("...ij,...j->...i", A, m_e) + b
         moved_q = quat_multiply(qA, np.swapaxes(state["means_q"], 0, 1))

@@ -10,6 +10,9 @@ trajectories of that trajectory's figure, or with ``per_trajectory=True`` the fi
   error of :func:`constraint_error` with boxes from :func:`constraint_boxes`.
 - The task's own events in a pick-and-place trajectory: :func:`critical_points` (start, grab,
   place; the horticulture experiment's figure).
+- Poses (positions and unit quaternions, see ``orientation`` of the estimators): the geodesic
+  :func:`orientation_error` (radians or degrees) and the :func:`position_rmse` of the position
+  columns alone, so that metres are never added to radians.
 """
 
 import numbers
@@ -30,6 +33,8 @@ __all__ = [
     "constraint_boxes",
     "constraint_error",
     "critical_points",
+    "orientation_error",
+    "position_rmse",
 ]
 
 
@@ -479,3 +484,94 @@ def critical_points(trajectories, *, threshold=0.5):
         found=found.reshape(lead + (3,)),
         names=("start", "grab", "place"),
     )
+
+
+# -- poses -----------------------------------------------------------------------------------
+def _pose_columns(columns, n_features, name, size):
+    cols = np.atleast_1d(np.asarray(columns))
+    if (
+        not np.issubdtype(cols.dtype, np.integer)
+        or cols.shape != (size,)
+        or np.any(cols < 0)
+        or np.any(cols >= n_features)
+    ):
+        raise ValueError(
+            f"{name} must be {size} column indices within the {n_features} features; found "
+            f"{columns!r}."
+        )
+    return cols
+
+
+def orientation_error(
+    y_true, y_pred, *, columns=(3, 4, 5, 6), degrees=False, per_step=False, per_trajectory=False
+):
+    """Mean geodesic angle between the orientations of two sets of pose trajectories.
+
+    The angle of the rotation from one orientation to the other, ``|Log_{q_true}(q_pred)|`` in
+    ``[0, π]``: the same for ``q`` and ``-q``, with no wrap at 180°.
+
+    Parameters
+    ----------
+    y_true, y_pred : array-like of shape (n_trajectories, n_steps, n_features)
+    columns : sequence of 4 int, default=(3, 4, 5, 6)
+        The quaternion columns ``(x, y, z, w)`` (the layout positions, quaternion, extras).
+    degrees : bool, default=False
+        Degrees instead of radians.
+    per_step : bool, default=False
+        Return the angle of every step, ``(n_trajectories, n_steps)``.
+    per_trajectory : bool, default=False
+        Return the mean over steps of each trajectory instead of their mean.
+
+    Returns
+    -------
+    error : float or ndarray
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.metrics import orientation_error
+    >>> y = np.zeros((1, 1, 7)); y[..., 6] = 1.0                       # identity
+    >>> z = y.copy(); z[..., 5:] = [np.sin(np.pi / 8), -np.cos(np.pi / 8)]  # 45 deg, other sign
+    >>> round(orientation_error(y, z, degrees=True), 6)
+    45.0
+    """
+    from .manifold import geodesic_angle
+
+    y_true, y_pred = _check_pair(y_true, y_pred)
+    cols = _pose_columns(columns, y_true.shape[-1], "columns", 4)
+    angle = geodesic_angle(y_true[..., cols], y_pred[..., cols])
+    if degrees:
+        angle = np.degrees(angle)
+    if per_step:
+        return angle
+    err = angle.mean(axis=1)
+    return err if per_trajectory else float(np.mean(err))
+
+
+def position_rmse(y_true, y_pred, *, columns=(0, 1, 2), per_trajectory=False):
+    """:func:`trajectory_rmse` of the position columns alone (no quaternion, no hand).
+
+    Parameters
+    ----------
+    y_true, y_pred : array-like of shape (n_trajectories, n_steps, n_features)
+    columns : sequence of 3 int, default=(0, 1, 2)
+        The position columns.
+    per_trajectory : bool, default=False
+        Return one figure per trajectory instead of their mean.
+
+    Returns
+    -------
+    rmse : float or ndarray of shape (n_trajectories,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_tpgmr.metrics import position_rmse
+    >>> y = np.zeros((1, 2, 8)); y[..., 6] = 1.0
+    >>> z = y.copy(); z[:, 0, :3] = [0.3, 0.0, 0.4]; z[..., 3:7] = [0.0, 0.0, 1.0, 0.0]
+    >>> round(position_rmse(y, z), 6)                      # 0.5 m at one step of two
+    0.353553
+    """
+    y_true, y_pred = _check_pair(y_true, y_pred)
+    cols = _pose_columns(columns, y_true.shape[-1], "columns", 3)
+    return trajectory_rmse(y_true[..., cols], y_pred[..., cols], per_trajectory=per_trajectory)

@@ -1,0 +1,109 @@
+"""The quaternion maths of sklearn_tpgmr.manifold against scipy and written-out formulas."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation, Slerp
+
+from sklearn_tpgmr.manifold import (
+    canonical_sign,
+    continuous_sign,
+    exp_map,
+    frechet_mean,
+    geodesic_angle,
+    log_map,
+    polar_rotation,
+    quat_inverse,
+    quat_multiply,
+    transport_matrix,
+)
+
+
+@pytest.fixture
+def quats():
+    return Rotation.random(50, random_state=0).as_quat()
+
+
+def test_multiply_and_inverse_are_scipys(quats):
+    p, q = quats[:25], quats[25:]
+    expected = (Rotation.from_quat(p) * Rotation.from_quat(q)).as_quat()
+    assert np.allclose(canonical_sign(quat_multiply(p, q)), canonical_sign(expected), atol=1e-14)
+    assert np.allclose(quat_multiply(quat_inverse(p), p), [0, 0, 0, 1], atol=1e-14)
+
+
+def test_log_map_is_the_body_frame_rotation_vector(quats):
+    base, q = quats[:25], quats[25:]
+    expected = (Rotation.from_quat(base).inv() * Rotation.from_quat(q)).as_rotvec()
+    assert np.allclose(log_map(base, q), expected, atol=1e-13)
+    # Either sign of either argument.
+    assert np.allclose(log_map(-base, q), expected, atol=1e-13)
+    assert np.allclose(log_map(base, -q), expected, atol=1e-13)
+
+
+def test_exp_map_inverts_log_map_including_near_pi_and_zero(quats):
+    base = quats[:5]
+    u = np.array([[0, 0, 0], [1e-9, 0, 0], [0.3, -0.2, 1.0], [0, 0, np.pi - 1e-7], [2.0, 1.0, 0.5]])
+    q = exp_map(base, u)
+    assert np.allclose(np.linalg.norm(q, axis=-1), 1.0, atol=1e-15)
+    expected = (Rotation.from_quat(base) * Rotation.from_rotvec(u)).as_quat()
+    assert np.allclose(canonical_sign(q), canonical_sign(expected), atol=1e-13)
+    assert np.allclose(log_map(base, q), u, atol=1e-8)
+
+
+def test_transport_matches_the_s3_embedding_formula(quats):
+    """The body-frame rotation exp(-w/2) against the sphere's transport in R^4 (PbDlib)."""
+    x, y = quats[:20], quats[20:40]
+    y = np.where((np.sum(x * y, -1) < 0)[:, None], -y, y)  # the short geodesic on S^3
+    u = np.random.default_rng(0).normal(size=(20, 3))
+    # Tangent vector of S^3 at x for the body rotation vector u: d/ds (x ⊗ exp(s u)) = x ⊗ (u/2, 0).
+    v = quat_multiply(x, np.column_stack([u / 2, np.zeros(20)]))
+    dot = np.sum(x * y, -1, keepdims=True)
+    v_y = v - np.sum(y * v, -1, keepdims=True) / (1 + dot) * (x + y)  # transport x -> y on S^3
+    u_y = 2 * quat_multiply(quat_inverse(y), v_y)[:, :3]
+    assert np.allclose(np.einsum("nij,nj->ni", transport_matrix(x, y), u), u_y, atol=1e-13)
+    G = transport_matrix(x, y)
+    assert np.allclose(G @ np.swapaxes(G, 1, 2), np.eye(3), atol=1e-14)
+    assert np.allclose(transport_matrix(x, x), np.eye(3), atol=1e-14)
+    assert np.allclose(transport_matrix(x, -y), G, atol=1e-14)
+
+
+def test_frechet_mean_of_two_points_is_the_slerp(quats):
+    a, b = quats[0], quats[1]
+    key = Slerp([0.0, 1.0], Rotation.from_quat([a, b]))
+    for w in (0.1, 0.5, 0.8):
+        mean = frechet_mean(np.stack([a, -b]), [1 - w, w])
+        assert geodesic_angle(mean, key([w]).as_quat()[0]) < 1e-10
+
+
+def test_frechet_mean_is_batched_and_stationary(quats):
+    q = quats.reshape(5, 10, 4)
+    near = Rotation.from_quat(q[:, :1]) * Rotation.from_rotvec(0.3 * q[..., :3])
+    q = near.as_quat() * np.where(np.arange(10) % 2, -1.0, 1.0)[:, None]
+    w = np.random.default_rng(1).uniform(size=(5, 10))
+    mean = frechet_mean(q, w, axis=1)
+    assert mean.shape == (5, 4)
+    # The weighted mean of the logs at the mean vanishes (the first-order condition).
+    assert np.abs(np.einsum("bn,bni->bi", w, log_map(mean[:, None], q))).max() < 1e-11
+    for b in range(5):
+        assert geodesic_angle(frechet_mean(q[b], w[b]), mean[b]) < 1e-12
+
+
+def test_signs():
+    q = Rotation.from_rotvec(np.linspace(2.8, 3.5, 30)[:, None] * [0.0, 0.6, 0.8]).as_quat()
+    flips = np.where(np.random.default_rng(2).uniform(size=30) < 0.5, -1.0, 1.0)[:, None]
+    c = continuous_sign(q * flips)
+    assert np.all(np.sum(c[1:] * c[:-1], -1) > 0)
+    assert c[0, 3] >= 0
+    assert np.array_equal(c, continuous_sign(q))
+    assert np.all(canonical_sign(q * flips)[:, 3] >= 0)
+
+
+def test_geodesic_angle_and_polar_rotation(quats):
+    p, q = quats[:25], quats[25:]
+    expected = (Rotation.from_quat(p).inv() * Rotation.from_quat(q)).magnitude()
+    assert np.allclose(geodesic_angle(p, -q), expected, atol=1e-13)
+    R = Rotation.from_quat(p)
+    S = np.random.default_rng(3).normal(size=(25, 3, 3))
+    A = R.as_matrix() @ (np.eye(3) + 0.2 * S @ np.swapaxes(S, 1, 2))  # rotation times SPD
+    assert np.allclose(polar_rotation(A), R.as_quat(canonical=True), atol=1e-12)
+    with pytest.raises(ValueError, match="positive determinant"):
+        polar_rotation(-np.eye(3))
