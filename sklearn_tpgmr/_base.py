@@ -66,15 +66,20 @@ class TrajectoryRegressorMixin(DemonstrationTagsMixin, RegressorMixin):
             ``-trajectory_rmse(X, self.predict(frames))``.
         """
         X, frames = check_fitted_input(self, X, frames, fitted="reproduces", needs="score")
+        if getattr(self, "orientation", None) is not None:
+            from ._pose_model import pose_score  # a pose model: positions only
+
+            return pose_score(self, X, frames)
         return -trajectory_rmse(X, self.predict(frames))
 
 
-def reproduce_in_chunks(run, n_queries, step, n_jobs, out_shape, return_cov):
+def reproduce_in_chunks(run, n_queries, step, n_jobs, out_shape, return_cov, cov_dim=None):
     """Call ``run(start)`` on query chunks ``[start, start + step)`` and assemble the results.
 
     ``run`` returns ``(mean, cov)`` for its chunk; chunks run through joblib threads when
     ``n_jobs`` asks for more than one (``None`` keeps them in this process, even inside a joblib
-    context: they are too fine-grained to send to other workers).
+    context: they are too fine-grained to send to other workers). ``cov_dim``: the size of the
+    covariances when it is not the states' (a pose model's tangent space).
     """
     starts = range(0, n_queries, step)
     if n_jobs is None or effective_n_jobs(n_jobs) == 1:
@@ -83,7 +88,8 @@ def reproduce_in_chunks(run, n_queries, step, n_jobs, out_shape, return_cov):
         parts = Parallel(n_jobs=n_jobs, prefer="threads")(delayed(run)(i) for i in starts)
     n_steps, d = out_shape
     mean = np.empty((n_queries, n_steps, d))
-    cov = np.empty((n_queries, n_steps, d, d)) if return_cov else None
+    e = d if cov_dim is None else cov_dim
+    cov = np.empty((n_queries, n_steps, e, e)) if return_cov else None
     for start, (m, c) in zip(starts, parts, strict=True):
         mean[start : start + step] = m
         if return_cov:

@@ -289,14 +289,18 @@ def degenerate(params, n_points):
     return _degenerate(params[0], params[3], n_points)
 
 
-def fit_pose_em(data, local_q, *, n_components, init, reg, tol, max_iter, random_state, verbose):
+def fit_pose_em(
+    data, local_q, *, n_components, init, reg, tol, max_iter, random_state, verbose, init_reg=None
+):
     """EM for a pose TP-GMM; returns canonical ``(weights, means_e, means_q, cov)`` and the
-    diagnostics of the driver."""
+    diagnostics of the driver. ``init_reg``: the regulariser of the initial covariances
+    (``None``: ``reg``)."""
     from ._em import run_em
 
     N = data.shape[0]
     check_n_components(n_components, N)
-    params = init_params(data, local_q, n_components, init, reg, random_state)
+    init_reg = reg if init_reg is None else init_reg
+    params = init_params(data, local_q, n_components, init, init_reg, random_state)
     spent = np.zeros(n_components, dtype=bool)
 
     def repair(params, n_iter):

@@ -68,8 +68,14 @@ def manifold_product(mean_e, mean_q, prec, weights=None, *, return_cov=True):
     """
     a = mean_e.shape[-1]
     lead = np.broadcast_shapes(mean_e.shape[:-1], mean_q.shape[:-1], prec.shape[:-2])
+    if weights is not None:
+        lead = np.broadcast_shapes(lead, np.shape(weights))
     w = np.ones(lead) if weights is None else np.broadcast_to(weights, lead)
-    start = np.argmax(w, axis=-1)[..., None, None]  # the heaviest factor
+    # Start at the factor with the most precise orientation (weighted): the product is near it,
+    # and from a factor far from the answer (up to half a turn) Gauss-Newton can stall elsewhere.
+    with np.errstate(divide="ignore"):
+        sharp = 3.0 * np.log(w) + np.linalg.slogdet(prec[..., -3:, -3:])[1]
+    start = np.argmax(sharp, axis=-1)[..., None, None]
     mu_e = np.take_along_axis(np.broadcast_to(mean_e, lead + (a,)), start, axis=-2)[..., 0, :]
     mu_q = np.take_along_axis(np.broadcast_to(mean_q, lead + (4,)), start, axis=-2)[..., 0, :]
     scale = max(1.0, float(np.abs(mean_e).max(initial=0.0)))

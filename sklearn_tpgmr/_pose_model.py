@@ -20,7 +20,7 @@ from ._pose_em import (
 )
 from ._pose_fusion import POSE_FUSIONS, to_user
 from ._validation import check_demos, check_frames
-from .manifold import frechet_mean, log_map, polar_rotation
+from .manifold import canonical_sign, frechet_mean, log_map, polar_rotation
 from .metrics import position_rmse
 from .mixture import regularization_scale
 from .relevance import relevance_covariances
@@ -51,6 +51,9 @@ def fit_pose_mixture(estimator, X, frames, times, blas_threads):
     check_unit_quaternions(X[..., layout.quat])
     data, local_q = local_poses(X, frames, times, layout)
     reg = pose_regularization(data, estimator.reg_covar, estimator.reg_covar_scale)
+    reg_init = getattr(estimator, "reg_covar_init", None)
+    if reg_init is not None:
+        reg_init = pose_regularization(data, reg_init, estimator.reg_covar_scale)
     with blas_threads(data.size * estimator.n_components):
         params, diagnostics = fit_pose_em(
             data,
@@ -62,10 +65,12 @@ def fit_pose_mixture(estimator, X, frames, times, blas_threads):
             max_iter=estimator.max_iter,
             random_state=estimator.random_state,
             verbose=estimator.verbose,
+            init_reg=reg_init,
         )
     weights, means_e, means_q, cov = params
     estimator.weights_ = weights
-    estimator.means_ = layout.means_to_user(means_e, means_q)
+    # One representative per orientation (w >= 0), whatever the signs of the data.
+    estimator.means_ = layout.means_to_user(means_e, canonical_sign(means_q))
     estimator.covariances_ = layout.tangent_to_user(cov)
     estimator.reg_covar_ = reg[:, np.r_[0, 1 + layout.tangent_perm]]
     for key, value in diagnostics.items():

@@ -87,6 +87,14 @@ class TransformedTrajectoryRegressor(RegressorMixin, BaseEstimator):
         -------
         self : TransformedTrajectoryRegressor
         """
+        if getattr(self.transformer, "state", None) == "quaternion" and (
+            getattr(self.regressor, "orientation", None) is None
+        ):
+            raise ValueError(
+                "the transformer emits quaternion states (state='quaternion'), which only a pose "
+                f"model takes: set orientation=3 on the regressor; {type(self.regressor).__name__}"
+                " has none set (MPGMM is Euclidean only: give it state='rotvec')."
+            )
         self.transformer_ = clone(self.transformer)
         if hasattr(self.transformer_, "fit_transform"):
             states = self.transformer_.fit_transform(X)

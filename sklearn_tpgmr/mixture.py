@@ -476,6 +476,11 @@ class TPGMMFitMixin:
         n_frames, n_features + 1)``).
         """
         n_demos, n_steps, d = X.shape
+        if getattr(self, "orientation", None) is not None:
+            from ._pose_model import fit_pose_mixture  # a pose model (its module imports this)
+
+            self.times_ = resolve_times(self.times, n_steps)
+            return fit_pose_mixture(self, X, frames, self.times_, _em_blas_threads)
         frames = check_frames(frames, n_demos=n_demos, n_steps=n_steps, n_features=d)
         warn_frame_units(X, frames)
         times = resolve_times(self.times, n_steps)
@@ -540,15 +545,24 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
     {random_state}
     verbose : int, default=0
         Print the log-likelihood at every iteration when positive.
+    orientation : int, array-like of 4 int or None, default=None
+        The columns of ``X`` that hold a unit quaternion ``(x, y, z, w)`` (the first of four
+        consecutive columns, or their indices) for a pose model on ``R × R^e × S^3``: E-step in
+        the tangent space at each component's mean, Gauss–Newton means, covariances in the
+        tangent space (see :class:`~sklearn_tpgmr.TPGMR` and the user guide's "Poses" page).
+        ``None``: the Euclidean model.
 
     Attributes
     ----------
     weights_ : ndarray of shape (n_components,)
         Component priors.
     means_ : ndarray of shape (n_components, n_frames, n_features + 1)
-        Per-frame means over ``[t, local x]``.
+        Per-frame means over ``[t, local x]`` (a pose model: the local mean orientation's
+        quaternion in the ``orientation`` columns).
     covariances_ : ndarray of shape (n_components, n_frames, n_features + 1, n_features + 1)
-        Per-frame covariances over ``[t, local x]``.
+        Per-frame covariances over ``[t, local x]``; a pose model's are ``(..., n_features,
+        n_features)``, over the tangent space at the mean (the quaternion's four columns
+        replaced by its three body-frame rotation-vector coordinates, radians).
     converged_ : bool
         Whether EM met ``tol`` before ``max_iter``.
     n_iter_ : int
@@ -608,6 +622,7 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
         "max_iter": [Integers(MIN_ITER + 1)],
         "random_state": ["random_state"],
         "verbose": ["verbose"],
+        "orientation": [None, Interval(numbers.Integral, 0, None, closed="left"), "array-like"],
     }
 
     def __init__(
@@ -623,6 +638,7 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
         max_iter=100,
         random_state=None,
         verbose=0,
+        orientation=None,
     ):
         self.n_components = n_components
         self.times = times
@@ -634,6 +650,7 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
         self.max_iter = max_iter
         self.random_state = random_state
         self.verbose = verbose
+        self.orientation = orientation
 
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, frames):
@@ -656,6 +673,10 @@ class TPGMM(TPGMMCriteriaMixin, TPGMMFitMixin, DemonstrationTagsMixin, DensityMi
     def score_samples(self, X, frames):
         """Log-likelihood of every step of every demonstration, ``(n_demos, n_steps)``."""
         X, frames = check_fitted_input(self, X, frames)
+        if self.orientation is not None:
+            from ._pose_model import pose_score_samples
+
+            return pose_score_samples(self, X, frames, self.times_)
         data = local_data(X, frames, self.times_)
         log_prob = _estimate_log_prob(data, self.weights_, self.means_, self.covariances_)
         return logsumexp(log_prob, axis=1).reshape(X.shape[:2])

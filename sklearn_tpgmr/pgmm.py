@@ -324,6 +324,11 @@ class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, BaseEstimator):
     ``λ = 1e-4`` the rotated reproductions agree to a few times 1e-8, with ``λ = 1e-2`` to
     1e-10. ``reg_covar`` is therefore absolute, in the units of the data and of ``Ω``.
 
+    The model is Euclidean: it has no ``orientation`` parameter (unlike TP-GMR's pose model),
+    and :class:`~sklearn_tpgmr.TransformedTrajectoryRegressor` refuses to give it the
+    quaternion states of ``SawyerTrajectoryAdapter(state="quaternion")``; use rotation vectors
+    (``state="rotvec"``) with it.
+
     References
     ----------
     S. Calinon, T. Alizadeh and D. G. Caldwell, "On improving the extrapolation capability of
@@ -352,8 +357,13 @@ class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, BaseEstimator):
     """
 
     _parameter_constraints: dict = {
-        # TPGMM's, but reg_covar is absolute here (no reg_covar_scale): see the Notes.
-        **{k: v for k, v in TPGMM._parameter_constraints.items() if k != "reg_covar_scale"},
+        # TPGMM's, but reg_covar is absolute here (no reg_covar_scale) and the state Euclidean
+        # (no orientation): see the Notes.
+        **{
+            k: v
+            for k, v in TPGMM._parameter_constraints.items()
+            if k not in ("reg_covar_scale", "orientation")
+        },
         "task_parameters": [StrOptions({"position_orientation", "position"})],
         "batch_size": [Integers(1), StrOptions({"auto"})],
         "n_jobs": N_JOBS,

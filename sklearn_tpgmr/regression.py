@@ -23,6 +23,7 @@ from ._criteria import TPGMMCriteriaMixin
 from ._docstrings import fill_doc
 from ._fusion import FUSIONS, checked_inverse, frame_maps
 from ._gamma_search import tune_gamma
+from ._pose_model import pose_kernel, pose_relevance_covariances
 from ._sampling import TrajectorySamplingMixin
 from ._validation import (
     MAX_FRAME_CONDITION,
@@ -90,15 +91,26 @@ class TPGMR(
         EM progress messages when positive.
     {batch_size}
     {n_jobs}
+    orientation : int, array-like of 4 int or None, default=None
+        The columns of ``X`` that hold a unit quaternion ``(x, y, z, w)``: the first of four
+        consecutive columns, or their indices. ``None`` is the Euclidean model. Set, this is a
+        pose model on ``R × R^e × S^3`` (see the user guide's "Poses" page): the other columns
+        are Euclidean, the first three of them the position; frames stay
+        ``(n_features + 1)``-square, with the quaternion rows and columns of the identity, and
+        the rotation of a frame (the polar factor of its position block) turns orientations,
+        ``q^(j) = q_j⁻¹ ⊗ q``; any scale in ``A`` acts on positions only.
 
     Attributes
     ----------
     weights_ : ndarray of shape (n_components,)
         Component priors.
     means_ : ndarray of shape (n_components, n_frames, n_features + 1)
-        Per-frame component means over ``[t, local x]``.
+        Per-frame component means over ``[t, local x]`` (a pose model: the local mean
+        orientation's quaternion in the ``orientation`` columns).
     covariances_ : ndarray of shape (n_components, n_frames, n_features + 1, n_features + 1)
-        Per-frame component covariances over ``[t, local x]``.
+        Per-frame component covariances over ``[t, local x]``; a pose model's are
+        ``(..., n_features, n_features)``, over the tangent space at the mean, the quaternion's
+        four columns replaced by its three rotation-vector coordinates (body frame, radians).
     converged_ : bool
         Whether EM met ``tol`` before ``max_iter``.
     n_iter_ : int
@@ -161,6 +173,7 @@ class TPGMR(
         verbose=0,
         batch_size="auto",
         n_jobs=None,
+        orientation=None,
     ):
         self.n_components = n_components
         self.times = times
@@ -175,6 +188,7 @@ class TPGMR(
         self.verbose = verbose
         self.batch_size = batch_size
         self.n_jobs = n_jobs
+        self.orientation = orientation
 
     # -- fitting ---------------------------------------------------------------------------
     @_fit_context(prefer_skip_nested_validation=True)
@@ -202,7 +216,7 @@ class TPGMR(
         self._check_fit_data(X)
         frames, data = self._fit_mixture(X, frames)
         self._fitted_fusion_ = self.fusion  # the state below is this order's
-        self._reproduction_ = FUSIONS[self.fusion].prepare(
+        self._reproduction_ = self._kernel().prepare(
             self.weights_, self.means_, self.covariances_, self.reg_covar_, self.times_
         )
         self._fit_extra(X, frames, data)
@@ -216,6 +230,10 @@ class TPGMR(
         """Hook for subclasses: more fitting after the mixture (frame relevance, γ)."""
 
     # -- reproduction ----------------------------------------------------------------------
+    def _kernel(self):
+        """The reproduction kernel of ``fusion`` (the pose model's when ``orientation`` is set)."""
+        return FUSIONS[self.fusion] if self.orientation is None else pose_kernel(self.fusion, self)
+
     def _step_weights(self, times):
         """Per-step frame precision scales ``(n_steps or 1, n_frames)``; None = plain product."""
         return None
@@ -224,7 +242,7 @@ class TPGMR(
         """The kernel's fit-time state, for other time stamps when ``times`` is not ``times_``."""
         if times is self.times_:
             return self._reproduction_
-        return FUSIONS[self.fusion].at_times(
+        return self._kernel().at_times(
             self._reproduction_,
             self.weights_,
             self.means_,
@@ -240,14 +258,12 @@ class TPGMR(
         K, P, D = self.means_.shape
         moving = frames.ndim == 5
         per_step = moving or (weights is not None and weights.shape[0] > 1)
-        per_query = FUSIONS[self.fusion].doubles_per_query(
-            K, P, D, times.shape[0], per_step, moving
-        )
+        per_query = self._kernel().doubles_per_query(K, P, D, times.shape[0], per_step, moving)
         return max(1, _CHUNK_DOUBLES // per_query)
 
     def _reproduce(self, frames, times, weights, return_cov, inverse=None):
         """Means ``(Q, T, d)`` (and covariances) for validated frames, chunk by chunk."""
-        kernel = FUSIONS[self.fusion]
+        kernel = self._kernel()
         state = self._reproduction_state(times)
         Q = frames.shape[0]
         step = Q if Q == 1 else self._chunk_size(frames, times, weights)
@@ -261,8 +277,10 @@ class TPGMR(
             moved = kernel.move(state, *frame_maps(frames[part], inv))
             return kernel.fuse(state, moved, weights, return_cov)
 
+        d = self.n_features_in_
+        cov_dim = d if self.orientation is None else d - 1  # a pose model's tangent space
         return reproduce_in_chunks(
-            run, Q, step, self.n_jobs, (times.shape[0], self.n_features_in_), return_cov
+            run, Q, step, self.n_jobs, (times.shape[0], d), return_cov, cov_dim
         )
 
     def _check_query_frames(self, frames, n_steps):
@@ -314,7 +332,9 @@ class TPGMR(
         y : ndarray of shape (n_queries, n_steps, n_features)
             Reproduced trajectories.
         cov : ndarray of shape (n_queries, n_steps, n_features, n_features)
-            Covariances of the generated points; only when ``return_cov=True``.
+            Covariances of the generated points; only when ``return_cov=True``. A pose model's
+            are ``(..., n_features - 1, n_features - 1)``, in the tangent space at the predicted
+            pose (body-frame rotation vectors in place of the quaternion columns).
         """
         check_is_fitted(self, "_reproduction_")
         if self.fusion != getattr(self, "_fitted_fusion_", self.fusion):
@@ -422,6 +442,10 @@ class AlphaTPGMR(TPGMR):
         Progress messages when positive.
     {batch_size}
     {n_jobs}
+    orientation : int, array-like of 4 int or None, default=None
+        The quaternion columns of ``X`` for a pose model (see :class:`TPGMR`); the frame
+        relevance is then computed in the tangent space at each step's mean local pose and the
+        γ cost on the tangent-space error. ``None``: the Euclidean model.
 
     Attributes
     ----------
@@ -448,7 +472,9 @@ class AlphaTPGMR(TPGMR):
     reg_covar_ : ndarray of shape (n_frames, n_features + 1)
         The regulariser added to the covariance diagonals in each frame, over ``[t, local x]``.
     relevance_covariances_ : ndarray of shape (n_frames, n_steps, n_features, n_features)
-        Per-step covariances of the demonstrations in each frame (eq. 6).
+        Per-step covariances of the demonstrations in each frame (eq. 6); a pose model's are
+        ``(..., n_features - 1, n_features - 1)``, in the tangent space at the step's mean local
+        pose.
     gamma_ : float
         The γ used (``gamma``, or the tuned value).
     frame_weights_ : ndarray of shape (n_frames, n_steps)
@@ -519,6 +545,7 @@ class AlphaTPGMR(TPGMR):
         verbose=0,
         batch_size="auto",
         n_jobs=None,
+        orientation=None,
     ):
         super().__init__(
             n_components,
@@ -534,6 +561,7 @@ class AlphaTPGMR(TPGMR):
             verbose=verbose,
             batch_size=batch_size,
             n_jobs=n_jobs,
+            orientation=orientation,
         )
         self.gamma = gamma
         self.gamma_bounds = gamma_bounds
@@ -583,10 +611,15 @@ class AlphaTPGMR(TPGMR):
 
     def _fit_extra(self, X, frames, data):
         """The frame relevance (eq. 6) and, with ``gamma="auto"``, γ."""
-        n, T = X.shape[:2]
-        local = data.reshape(n, T, self.n_frames_in_, -1)[..., 1:]
-        scale = regularization_scale(data, self.reg_covar_scale)[:, 1, None, None, None]
-        self.relevance_covariances_ = relevance_covariances(local, self.relevance_reg * scale)
+        if self.orientation is not None:
+            self.relevance_covariances_ = pose_relevance_covariances(
+                self, X, data, self.relevance_reg
+            )
+        else:
+            n, T = X.shape[:2]
+            local = data.reshape(n, T, self.n_frames_in_, -1)[..., 1:]
+            scale = regularization_scale(data, self.reg_covar_scale)[:, 1, None, None, None]
+            self.relevance_covariances_ = relevance_covariances(local, self.relevance_reg * scale)
         check_relevance_covariances(self.relevance_covariances_)
         self._log_relevance_ = log_relevance(self.relevance_covariances_, self.relevance)
         auto = isinstance(self.gamma, str)

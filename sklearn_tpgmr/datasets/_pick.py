@@ -21,6 +21,8 @@ __all__ = ["make_pick"]
 # gripper's z-axis points down) and a little about z.
 GRASP_POSITION = np.array([0.0, 0.0, 0.05])
 GRASP_ROTATION = Rotation.from_euler("xz", [180.0, 15.0], degrees=True)
+# The gripper starts pointing down too, in the start frame.
+START_ROTATION = Rotation.from_euler("x", 180.0, degrees=True)
 _APPROACH = 0.15  # the path comes down onto the grasp from this height above it (metres)
 _CLOSE = 0.8  # the hand closes after this fraction of the movement
 
@@ -104,7 +106,7 @@ def make_pick(
     pos += u**2 * grasp_pos[:, None]
     quat = np.empty((n, n_steps, 4))
     for m in range(n):  # a generator, not a hot path: scipy's Slerp per demonstration
-        key = Rotation.concatenate([start_rot[m], grasp_rot[m]])
+        key = Rotation.concatenate([start_rot[m] * START_ROTATION, grasp_rot[m]])
         quat[m] = Slerp([0.0, 1.0], key)(u[0, :, 0]).as_quat()
     smooth = max(1.0, 0.05 * n_steps)
     pos += gaussian_filter1d(rng.normal(scale=noise, size=pos.shape), smooth, axis=1) * 3
