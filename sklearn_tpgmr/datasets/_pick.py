@@ -31,6 +31,25 @@ def _smoothstep(u):
     return u * u * (3.0 - 2.0 * u)
 
 
+def _segment(p0, via, p1, r0, r1, u):
+    """Positions on quadratic Béziers ``p0 -> via -> p1`` and Slerp orientations ``r0 -> r1``
+    at the parameters ``u`` (T,): ``(n, T, 3)``, ``(n, T, 4)``."""
+    w = u[None, :, None]
+    pos = (1 - w) ** 2 * p0[:, None] + 2 * (1 - w) * w * via[:, None] + w**2 * p1[:, None]
+    quat = np.empty(pos.shape[:2] + (4,))
+    for m in range(pos.shape[0]):  # a generator, not a hot path: scipy's Slerp per demonstration
+        quat[m] = Slerp([0.0, 1.0], Rotation.concatenate([r0[m], r1[m]]))(u).as_quat()
+    return pos, quat
+
+
+def _object_rotations(yaws, max_tilt, rng):
+    n = yaws.shape[0]
+    tilt_axis = rng.uniform(0.0, 2.0 * np.pi, size=n)
+    tilt = np.radians(rng.uniform(0.0, max_tilt, size=n))
+    tilt_vec = tilt[:, None] * np.stack([np.cos(tilt_axis), np.sin(tilt_axis), 0 * tilt], -1)
+    return Rotation.from_euler("z", yaws[:, None], degrees=True) * Rotation.from_rotvec(tilt_vec)
+
+
 def make_pick(
     n_demos=8,
     n_steps=100,
@@ -38,10 +57,12 @@ def make_pick(
     yaws=None,
     yaw_range=(10.0, 40.0),
     max_tilt=15.0,
+    place=False,
+    place_yaws=None,
     noise=0.002,
     random_state=None,
 ):
-    """Demonstrations of a pick with orientation: positions, quaternions and a hand signal.
+    """Demonstrations of a pick (and place) with orientation: positions, quaternions, hand.
 
     Parameters
     ----------
@@ -55,6 +76,12 @@ def make_pick(
         Range of the drawn yaws, degrees.
     max_tilt : float, default=15.0
         Largest tilt of the objects about a random horizontal axis, degrees.
+    place : bool, default=False
+        Also carry the object to a place pose (a third frame, a tray at a yaw of -30 to 30°)
+        and release it there: the pick takes the first 40% of the movement, the hand closes
+        until 50%, the carry ends at 90% and the hand opens.
+    place_yaws : array-like of shape (n_demos,), default=None
+        The trays' yaws in degrees (``place=True``); ``None`` draws them.
     noise : float, default=0.002
         Scale of the smooth noise on positions (metres) and orientations (radians / 10).
     random_state : int, RandomState instance or None, default=None
@@ -64,11 +91,13 @@ def make_pick(
     -------
     data : sklearn.utils.Bunch
         ``X`` ``(n_demos, n_steps, 8)``: position (3), quaternion ``(x, y, z, w)`` (4), hand
-        (0 open, 1 closed); ``frames`` ``(n_demos, 2, 9, 9)``: the start pose and the object's
-        pose (rotation on the positions, identity on the quaternion and the hand); ``times``;
-        ``orientation``: 3, the first quaternion column; ``object_quat`` ``(n_demos, 4)``;
-        ``grasp_quat`` ``(n_demos, 4)``: the noise-free grasp orientation, object ⊗ offset;
-        ``yaws`` (degrees).
+        (0 open, 1 closed); ``frames`` ``(n_demos, 2 or 3, 9, 9)``: the start pose, the
+        object's pose and (``place=True``) the tray's (rotation on the positions, identity on
+        the quaternion and the hand); ``times``; ``orientation``: 3, the first quaternion
+        column; ``object_quat`` ``(n_demos, 4)``; ``grasp_quat`` ``(n_demos, 4)``: the
+        noise-free grasp orientation, object ⊗ offset; ``grasp_index``: the step of the grasp;
+        ``yaws`` (degrees); with ``place=True`` also ``place_quat`` (the gripper's noise-free
+        orientation at the release, tray ⊗ offset) and ``place_yaws``.
 
     Examples
     --------
@@ -76,6 +105,8 @@ def make_pick(
     >>> data = make_pick(n_demos=4, n_steps=50, random_state=0)
     >>> data.X.shape, data.frames.shape
     ((4, 50, 8), (4, 2, 9, 9))
+    >>> make_pick(n_demos=4, n_steps=50, place=True, random_state=0).frames.shape
+    (4, 3, 9, 9)
     """
     n_steps = check_positive_int(n_steps, "n_steps", minimum=10)
     rng = check_random_state(random_state)
@@ -84,10 +115,7 @@ def make_pick(
         yaws = rng.uniform(*yaw_range, size=n_demos)
     yaws = np.atleast_1d(np.asarray(yaws, dtype=float))
     n = yaws.shape[0]
-    tilt_axis = rng.uniform(0.0, 2.0 * np.pi, size=n)
-    tilt = np.radians(rng.uniform(0.0, max_tilt, size=n))
-    tilt_vec = tilt[:, None] * np.stack([np.cos(tilt_axis), np.sin(tilt_axis), 0 * tilt], -1)
-    obj_rot = Rotation.from_euler("z", yaws[:, None], degrees=True) * Rotation.from_rotvec(tilt_vec)
+    obj_rot = _object_rotations(yaws, max_tilt, rng)
     obj_pos = np.column_stack([rng.uniform(0.4, 0.6, n), rng.uniform(-0.1, 0.1, n), 0 * yaws])
     start_rot = Rotation.from_euler(
         "zy", np.column_stack([rng.uniform(-30, 30, n), rng.uniform(-20, 20, n)]), degrees=True
@@ -95,19 +123,35 @@ def make_pick(
     start_pos = np.column_stack(
         [rng.uniform(-0.1, 0.1, n), rng.uniform(0.3, 0.5, n), rng.uniform(0.3, 0.4, n)]
     )
-
     grasp_rot = obj_rot * GRASP_ROTATION
     grasp_pos = obj_pos + obj_rot.apply(GRASP_POSITION)
     above = grasp_pos + _APPROACH * obj_rot.apply([0.0, 0.0, 1.0])
     times = np.linspace(0.0, 1.0, n_steps)
-    u = _smoothstep(np.clip(times / _CLOSE, 0.0, 1.0))[None, :, None]
-    # A quadratic Bézier: from the start, through above the grasp, down onto it.
-    pos = (1 - u) ** 2 * start_pos[:, None] + 2 * (1 - u) * u * above[:, None]
-    pos += u**2 * grasp_pos[:, None]
-    quat = np.empty((n, n_steps, 4))
-    for m in range(n):  # a generator, not a hot path: scipy's Slerp per demonstration
-        key = Rotation.concatenate([start_rot[m] * START_ROTATION, grasp_rot[m]])
-        quat[m] = Slerp([0.0, 1.0], key)(u[0, :, 0]).as_quat()
+    end = 0.4 if place else _CLOSE  # the grasp
+    u = _smoothstep(np.clip(times / end, 0.0, 1.0))
+    pos, quat = _segment(start_pos, above, grasp_pos, start_rot * START_ROTATION, grasp_rot, u)
+    hand = _smoothstep(np.clip((times - end) / 0.1 if place else (times - end) / (1 - end), 0, 1))
+    frames = [
+        from_pose(start_pos, start_rot, n_extra_dims=5),
+        from_pose(obj_pos, obj_rot, n_extra_dims=5),
+    ]
+    extra = {}
+    if place:
+        if place_yaws is None:
+            place_yaws = rng.uniform(-30.0, 30.0, size=n)
+        place_yaws = np.broadcast_to(np.asarray(place_yaws, dtype=float), (n,))
+        tray_rot = Rotation.from_euler("z", place_yaws[:, None], degrees=True)
+        tray_pos = np.column_stack([rng.uniform(0.0, 0.2, n), rng.uniform(-0.5, -0.3, n), 0 * yaws])
+        drop_rot = tray_rot * GRASP_ROTATION
+        drop_pos = tray_pos + tray_rot.apply(GRASP_POSITION)
+        lift = 0.5 * (grasp_pos + drop_pos) + [0.0, 0.0, 2 * _APPROACH]
+        v = _smoothstep(np.clip((times - 0.5) / 0.4, 0.0, 1.0))
+        carry_pos, carry_quat = _segment(grasp_pos, lift, drop_pos, grasp_rot, drop_rot, v)
+        later = times >= 0.5
+        pos[:, later], quat[:, later] = carry_pos[:, later], carry_quat[:, later]
+        hand = hand - _smoothstep(np.clip((times - 0.9) / 0.1, 0.0, 1.0))
+        frames.append(from_pose(tray_pos, tray_rot, n_extra_dims=5))
+        extra = {"place_quat": drop_rot.as_quat(), "place_yaws": place_yaws}
     smooth = max(1.0, 0.05 * n_steps)
     pos += gaussian_filter1d(rng.normal(scale=noise, size=pos.shape), smooth, axis=1) * 3
     wobble = gaussian_filter1d(rng.normal(scale=noise / 10, size=(n, n_steps, 3)), smooth, axis=1)
@@ -116,21 +160,15 @@ def make_pick(
         .as_quat()
         .reshape(n, n_steps, 4)
     )
-    hand = _smoothstep(np.clip((times - _CLOSE) / (1 - _CLOSE), 0.0, 1.0))
     X = np.concatenate([pos, quat, np.broadcast_to(hand, (n, n_steps))[..., None]], axis=-1)
-    frames = np.stack(
-        [
-            from_pose(start_pos, start_rot, n_extra_dims=5),
-            from_pose(obj_pos, obj_rot, n_extra_dims=5),
-        ],
-        axis=1,
-    )
     return Bunch(
         X=X,
-        frames=frames,
+        frames=np.stack(frames, axis=1),
         times=times,
         orientation=3,
         object_quat=obj_rot.as_quat(),
         grasp_quat=grasp_rot.as_quat(),
+        grasp_index=int(np.searchsorted(times, end)),
         yaws=yaws,
+        **extra,
     )
