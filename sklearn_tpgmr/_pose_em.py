@@ -13,9 +13,11 @@ coordinates where the four quaternion columns are).
 """
 
 import numbers
+import warnings
 
 import numpy as np
 from sklearn.cluster import KMeans
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.utils import check_random_state
 
 from . import _gaussian as G
@@ -331,7 +333,7 @@ def fit_pose_em(
         resp, init_q = resp_and_q
         return m_step(data, local_q, resp, reg, init_q)
 
-    return run_em(
+    fitted = run_em(
         params,
         e_step,
         m,
@@ -340,5 +342,13 @@ def fit_pose_em(
         repair=repair,
         verbose=verbose,
         name="EM",
-        stacklevel=5,
+        stacklevel=6,  # fit_pose_em <- fit_pose_mixture <- _fit_mixture <- fit <- _fit_context
     )
+    if spent.any():
+        warnings.warn(
+            f"EM re-seeded {int(spent.sum())} component(s) that emptied or collapsed: the data "
+            "may support fewer components. Use fewer components or a larger reg_covar.",
+            ConvergenceWarning,
+            stacklevel=6,
+        )
+    return fitted
