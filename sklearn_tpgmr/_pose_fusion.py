@@ -76,15 +76,27 @@ def manifold_product(mean_e, mean_q, prec, weights=None, *, return_cov=True):
     with np.errstate(divide="ignore"):
         sharp = 3.0 * np.log(w) + np.linalg.slogdet(prec[..., -3:, -3:])[1]
     start = np.argmax(sharp, axis=-1)[..., None, None]
-    mu_e = np.take_along_axis(np.broadcast_to(mean_e, lead + (a,)), start, axis=-2)[..., 0, :]
-    mu_q = np.take_along_axis(np.broadcast_to(mean_q, lead + (4,)), start, axis=-2)[..., 0, :]
+    mean_e = np.broadcast_to(mean_e, lead + (a,))
+    mean_q = np.broadcast_to(mean_q, lead + (4,))
+    mu_e = np.take_along_axis(mean_e, start, axis=-2)[..., 0, :]
+    mu_q = np.take_along_axis(mean_q, start, axis=-2)[..., 0, :]
+    wP = prec * w[..., None, None]  # weighted precisions (..., P, D, D)
+    lam = np.empty(lead[:-1] + (a + 3, a + 3))
+    lam[..., :a, :a] = wP[..., :a, :a].sum(axis=-3)  # the Euclidean block moves with no one
+    P_eo, P_oo = wP[..., :a, a:], wP[..., a:, a:]
     scale = max(1.0, float(np.abs(mean_e).max(initial=0.0)))
     for _ in range(_MAX_ITER):
         u = np.concatenate([mean_e - mu_e[..., None, :], log_map(mu_q[..., None, :], mean_q)], -1)
-        # Transport from each factor's mean to the estimate: rotation exp(u_ω / 2) (manifold.py).
-        lam_j = _rotate_block(prec, _rotation_matrix(0.5 * u[..., a:])) * w[..., None, None]
-        lam = G.symmetrize(lam_j.sum(axis=-3))
-        eta = np.einsum("...pij,...pj->...i", lam_j, u)
+        # Transport from each factor's mean to the estimate: Γ = diag(I, R), R = exp(u_ω / 2)
+        # (manifold.py), which leaves u_ω itself unchanged, so Γ Λ Γᵀ u = Γ (Λ u).
+        R = _rotation_matrix(0.5 * u[..., a:])
+        v = np.einsum("...pij,...pj->...pi", wP, u)
+        eta = np.concatenate(
+            [v[..., :a].sum(axis=-2), np.einsum("...pij,...pj->...i", R, v[..., a:])], -1
+        )
+        lam[..., :a, a:] = np.einsum("...pik,...pjk->...ij", P_eo, R)
+        lam[..., a:, :a] = np.swapaxes(lam[..., :a, a:], -1, -2)
+        lam[..., a:, a:] = np.einsum("...pik,...pjk->...ij", R @ P_oo, R)
         step = np.linalg.solve(lam, eta[..., None])[..., 0]
         mu_e = mu_e + step[..., :a]
         mu_q = exp_map(mu_q, step[..., a:])
@@ -93,6 +105,7 @@ def manifold_product(mean_e, mean_q, prec, weights=None, *, return_cov=True):
             or np.abs(step[..., :a]).max(initial=0.0) > FRECHET_TOL * scale
         ):
             break
+    lam = G.symmetrize(lam)
     cov = G.inv_spd(lam, "product precision") if return_cov else None
     return mu_e, mu_q, cov
 

@@ -223,11 +223,15 @@ def transport_matrix(source, target):
 
 
 def frechet_mean(q, weights=None, *, axis=0, init=None, tol=FRECHET_TOL, max_iter=_MAX_ITER):
-    """Weighted Fréchet (Karcher) means of unit quaternions, by Gauss–Newton.
+    """Weighted Fréchet (Karcher) means of unit quaternions, by Riemannian Newton steps.
 
-    Iterates ``μ ← μ ⊗ exp(Σ_n w_n Log_μ(q_n) / Σ_n w_n)`` on the whole batch until the largest
-    step is below ``tol`` radians or ``max_iter`` iterations have run, starting from ``init`` or
-    from the heaviest point.
+    Gauss–Newton's step ``Σ_n w_n Log_μ(q_n) / Σ_n w_n`` (POSE.md) solved against the exact
+    Hessian of ``½ Σ_n w_n d(μ, q_n)²`` on SO(3), ``Σ_n w_n [a_n I + (1 - a_n) û_n û_nᵀ]`` with
+    ``a = (θ/2) cot(θ/2)`` for ``u_n = θ û_n``: the same fixed point, reached in a few
+    iterations (quadratic convergence) where plain Gauss–Newton needs a dozen for spread data.
+    ``μ ← μ ⊗ exp(step)`` runs on the whole batch until the largest step is below ``tol``
+    radians or ``max_iter`` iterations have run, starting from ``init`` or from the heaviest
+    point.
 
     Parameters
     ----------
@@ -240,7 +244,7 @@ def frechet_mean(q, weights=None, *, axis=0, init=None, tol=FRECHET_TOL, max_ite
     init : array-like of shape (..., 4), default=None
         Starting points, the shape of the result.
     tol : float, default=1e-12
-        Largest Gauss–Newton step (radians) at convergence.
+        Largest step (radians) at convergence.
     max_iter : int, default=20
         Most iterations.
 
@@ -255,28 +259,48 @@ def frechet_mean(q, weights=None, *, axis=0, init=None, tol=FRECHET_TOL, max_ite
     >>> from sklearn_tpgmr.manifold import frechet_mean
     >>> q = Rotation.from_rotvec([[0.0, 0.0, 0.2], [0.0, 0.0, 0.6]]).as_quat()
     >>> q[1] *= -1                                   # the sign does not matter
-    >>> Rotation.from_quat(frechet_mean(q)).as_rotvec().round(12)
+    >>> Rotation.from_quat(frechet_mean(q)).as_rotvec().round(12) + 0.0
     array([0. , 0. , 0.4])
     """
     q = np.asarray(q, dtype=float)
     axis = axis % (q.ndim - 1)
     w = np.ones(q.shape[:-1]) if weights is None else np.asarray(weights, dtype=float)
-    w = np.broadcast_to(w, q.shape[:-1])
+    shape = np.broadcast_shapes(q.shape[:-1], w.shape)
+    q, w = np.broadcast_to(q, shape + (4,)), np.broadcast_to(w, shape)
     total = w.sum(axis=axis, keepdims=True)
     if not (total > 0).all():
         raise ValueError("frechet_mean needs weights with a positive sum along axis.")
-    w = (w / total)[..., None]
+    # The points' axis last but one (weights: last), so that the sums are matrix products.
+    q, w = np.moveaxis(q, axis, -2), np.moveaxis(w / total, axis, -1)
     if init is None:
-        heaviest = np.expand_dims(np.argmax(w[..., 0], axis=axis), axis)
-        mu = np.take_along_axis(q, heaviest[..., None], axis=axis)
+        mu = np.take_along_axis(q, np.argmax(w, axis=-1)[..., None, None], axis=-2)
     else:
-        mu = np.expand_dims(np.asarray(init, dtype=float), axis)
+        mu = np.asarray(init, dtype=float)[..., None, :]
     for _ in range(max_iter):
-        step = (w * log_map(mu, q)).sum(axis=axis, keepdims=True)
-        mu = exp_map(mu, step)
+        u = log_map(mu, q)  # (..., n, 3)
+        gradient = np.matmul(w[..., None, :], u)[..., 0, :]
+        step = np.linalg.solve(_karcher_hessian(u, w), gradient[..., None])
+        mu = exp_map(mu, np.swapaxes(step, -1, -2))
         if not np.abs(step).max(initial=0.0) > tol:
             break
-    return np.squeeze(mu, axis=axis)
+    return mu[..., 0, :]
+
+
+def _karcher_hessian(u, w):
+    """``Σ_n w_n [a_n I + b_n u_n u_nᵀ]``, ``a = (θ/2) cot(θ/2)``, ``b = (1 - a) / θ²``.
+
+    ``u`` ``(..., n, 3)``, ``w`` ``(..., n)``.
+    """
+    theta2 = np.einsum("...i,...i->...", u, u)
+    half = 0.5 * np.sqrt(theta2)
+    small = theta2 < 1e-8
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = np.where(small, 1.0 - theta2 / 12.0, half / np.tan(half))
+        b = np.where(small, 1.0 / 12.0 + theta2 / 720.0, (1.0 - a) / theta2)
+    a = np.maximum(a, 0.1)  # at half a turn from a point the curvature term vanishes
+    H = np.matmul(np.swapaxes(u * (w * b)[..., None], -1, -2), u)
+    H += (w * a).sum(axis=-1)[..., None, None] * np.eye(3)
+    return H
 
 
 def canonical_sign(q):
