@@ -466,6 +466,13 @@ def em_iteration(cfg):
     return out
 
 
+@case
+def pose(cfg):
+    from benchmarks.pose import pose_cases
+
+    return pose_cases(cfg, row, timed, peak_mb)
+
+
 # -- machine and report --------------------------------------------------------------------------
 def machine():
     cpu = platform.processor()

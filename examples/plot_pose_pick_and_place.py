@@ -1,7 +1,7 @@
 """
-=================================================
+==================================================
 Full-pose skills: a 3-D pick-and-place with triads
-=================================================
+==================================================
 
 A gripper must take an object from above, with a grasp fixed relative to the object, carry it
 and put it down square in a tray: the orientation matters as much as the position. With
