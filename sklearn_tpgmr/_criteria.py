@@ -160,11 +160,16 @@ class TPGMMCriteriaMixin(_InformationCriteriaMixin):
     """BIC and AIC of the TP-GMM under TPGMM, TPGMR and AlphaTPGMR."""
 
     def _n_parameters(self):
-        K, P, D = self.means_.shape
+        # D: the dimension of each frame's Gaussian (a pose model's orientation counts 3).
+        K, P, D = self.covariances_.shape[:3]
         return (K - 1) + K * P * D + K * P * D * (D + 1) // 2
 
     def _log_likelihood(self, X, frames):
         X, frames = self._checked(X, frames)
+        if getattr(self, "orientation", None) is not None:
+            from ._pose_model import pose_log_likelihood  # a pose model, on its manifold
+
+            return pose_log_likelihood(self, X, frames)
         n, T, _ = X.shape
         # The product over each demonstration's (or step's) frames: (n, S, K, D[, D]).
         _, _, mean, cov = moved_components(self.means_, self.covariances_, frames)

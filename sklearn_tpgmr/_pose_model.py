@@ -20,7 +20,14 @@ from ._pose_em import (
 )
 from ._pose_fusion import POSE_FUSIONS, to_user
 from ._validation import check_demos, check_frames
-from .manifold import canonical_sign, frechet_mean, log_map, polar_rotation
+from .manifold import (
+    canonical_sign,
+    continuous_sign,
+    exp_map,
+    frechet_mean,
+    log_map,
+    polar_rotation,
+)
 from .metrics import position_rmse
 from .mixture import regularization_scale
 from .relevance import relevance_covariances
@@ -188,3 +195,50 @@ def pose_score(estimator, X, frames):
     layout = layout_of(estimator)
     X = check_demos(X, n_features=estimator.n_features_in_)
     return -position_rmse(X, estimator.predict(frames), columns=layout.eucl[:3])
+
+
+def pose_log_likelihood(estimator, X, frames):
+    """Log-likelihood of validated demonstrations under the product over their frames of the
+    moved components (what :mod:`~sklearn_tpgmr._criteria` takes for BIC / AIC): the tangent-space
+    density at each product's mean. Returns ``(total, n_points)``."""
+    from ._gaussian import log_pdf
+    from ._pose_em import pose_frames
+    from ._pose_fusion import PoseProductFusion, manifold_product
+    from .frames import split
+
+    layout = layout_of(estimator)
+    kernel = PoseProductFusion()
+    model = _canonical_model(layout, estimator.means_, estimator.covariances_, estimator.reg_covar_)
+    state = kernel.prepare(layout, estimator.weights_, *model, estimator.times_)
+    frames = frames[:, None] if frames.ndim == 4 else frames
+    frames_e, q_frames = pose_frames(frames, layout)
+    A, b = split(frames_e)
+    mu_e, mu_q, cov = manifold_product(*kernel.move(state, A, b, q_frames))  # (n, S, K, ...)
+    e, q = layout.split_state(X)
+    n, T = X.shape[:2]
+    t = np.broadcast_to(estimator.times_[None, :, None], (n, T, 1))
+    xi = np.concatenate([t, e], axis=-1)[:, :, None]
+    u = np.concatenate([xi - mu_e, log_map(mu_q, check_unit_quaternions(q)[:, :, None])], -1)
+    log_prob = np.log(estimator.weights_) + log_pdf(u, np.zeros(u.shape[-1]), cov)
+    top = log_prob.max(axis=-1, keepdims=True)
+    total = (top[..., 0] + np.log(np.exp(log_prob - top).sum(axis=-1))).sum()
+    return float(total), n * T
+
+
+def pose_sample(estimator, mean, cov, factor, rng, n_samples):
+    """Samples of a pose model: tangent-space Gaussians at the predicted poses, mapped by Exp.
+
+    ``mean`` ``(Q, T, n_features)`` and ``cov`` ``(Q, T, n_features - 1, ...)`` from
+    ``predict``; ``factor`` the temporal correlation factor ``(T, T)``. Returns
+    ``(Q, n_samples, T, n_features)``, quaternions sign-continuous over time.
+    """
+    from ._gaussian import cholesky
+
+    layout = layout_of(estimator)
+    Q, T, d = mean.shape
+    z = np.einsum("st,qntd->qnsd", factor, rng.standard_normal((Q, n_samples, T, d - 1)))
+    delta = np.einsum("qtij,qntj->qnti", cholesky(cov, "reproduction covariance"), z)
+    delta = delta[..., np.argsort(layout.tangent_perm)]  # canonical [e, ω]
+    e, q = layout.split_state(mean[:, None])
+    q = continuous_sign(exp_map(q, delta[..., layout.n_eucl :]), axis=-2)
+    return layout.join_state(e + delta[..., : layout.n_eucl], q)

@@ -110,6 +110,10 @@ class TrajectorySamplingMixin:
         times = self.times_ if times is None else check_times(times, mean.shape[1])
         Q, T, d = mean.shape
         factor = temporal_correlation_factor(times, float(length_scale))
+        if getattr(self, "orientation", None) is not None:
+            from ._pose_model import pose_sample  # on the manifold: Exp at the predicted poses
+
+            return pose_sample(self, mean, cov, factor, rng, n_samples)
         z = np.einsum("st,qntd->qnsd", factor, rng.standard_normal((Q, n_samples, T, d)))
         L = G.cholesky(cov, "reproduction covariance")
         return mean[:, None] + np.einsum("qtij,qntj->qnti", L, z)

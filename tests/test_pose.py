@@ -11,7 +11,7 @@ from sklearn_tpgmr import MPGMM, TPGMM, TPGMR, AlphaTPGMR, TransformedTrajectory
 from sklearn_tpgmr.adapters import SawyerTrajectoryAdapter
 from sklearn_tpgmr.datasets import make_pick
 from sklearn_tpgmr.frames import from_affine, from_pose
-from sklearn_tpgmr.manifold import geodesic_angle, quat_multiply
+from sklearn_tpgmr.manifold import geodesic_angle, log_map, quat_multiply
 from sklearn_tpgmr.metrics import orientation_error, position_rmse
 
 POS, QUAT, HAND = [0, 1, 2], [3, 4, 5, 6], [7]
@@ -234,10 +234,12 @@ def test_sawyer_adapter_emits_and_writes_back_quaternions(tmp_path, pick):
     quats = Rotation.from_euler("z", yaw[:, None]).as_quat()
     F = adapter.frames_for(pick.frames[:2, 1, :3, 8] / 1.0, [0.1, 0.2, 0.3], rotations=quats)
     assert F.shape == (2, 2, 9, 9) and np.allclose(F[:, 0, :3, 8], 100 * pick.frames[:2, 1, :3, 8])
-    assert np.allclose(F, adapter.frames_for(pick.frames[:2, 1, :3, 8], [0.1, 0.2, 0.3],
-                                             rotations=-quats))
-    assert np.allclose(F, adapter.frames_for(pick.frames[:2, 1, :3, 8], [0.1, 0.2, 0.3],
-                                             rotations=yaw))
+    assert np.allclose(
+        F, adapter.frames_for(pick.frames[:2, 1, :3, 8], [0.1, 0.2, 0.3], rotations=-quats)
+    )
+    assert np.allclose(
+        F, adapter.frames_for(pick.frames[:2, 1, :3, 8], [0.1, 0.2, 0.3], rotations=yaw)
+    )
     assert np.allclose(F[:, 1, :3, :3], np.eye(3)) and np.allclose(F[:, :, 3:8, 3:8], np.eye(5))
 
 
@@ -248,3 +250,34 @@ def test_mpgmm_stays_euclidean(pick):
         pipe.fit([np.zeros((5, 9))], pick.frames[:1])
     with pytest.raises(ValueError, match="Invalid parameter 'orientation'"):
         MPGMM().set_params(orientation=3)
+
+
+def test_bic_of_identity_orientations_adds_the_rotation_block(pick):
+    """With identity orientations the product's rotation block is N(0 | 0, reg / P I3)."""
+    rng = np.random.default_rng(6)
+    n, T = pick.X.shape[:2]
+    Xe = pick.X[..., POS + HAND]
+    X = np.insert(Xe, [3], [0.0, 0.0, 0.0, 1.0], axis=-1)
+    Fe = _spd_frames((n, 2), rng)
+    euclid = TPGMM(n_components=3).fit(Xe, Fe)
+    pose = TPGMM(n_components=3, orientation=3).fit(X, _embed(Fe))
+    ll_e, _ = euclid._log_likelihood(Xe, Fe)
+    ll_p, _ = pose._log_likelihood(X, _embed(Fe))
+    assert ll_p - ll_e == pytest.approx(-1.5 * n * T * np.log(2 * np.pi * 1e-4 / 2), rel=1e-9)
+    K, P = 3, 2
+    assert pose._n_parameters() - euclid._n_parameters() == K * P * (3 + (8 * 9 - 5 * 6) // 2)
+
+
+def test_samples_are_tangent_gaussians_at_the_predicted_poses(pick):
+    model = TPGMR(n_components=3, orientation=3).fit(pick.X, pick.frames)
+    y, cov = model.predict(pick.frames[:1], return_cov=True)
+    s = model.sample(pick.frames[:1], n_samples=4000, random_state=0)
+    assert s.shape == (1, 4000, 40, 8)
+    assert np.allclose(np.linalg.norm(s[..., 3:7], axis=-1), 1.0)
+    assert np.all(np.sum(s[..., 1:, 3:7] * s[..., :-1, 3:7], -1) > 0)
+    dev = log_map(y[0, None, 20, 3:7], s[0, :, 20, 3:7])  # (4000, 3), at the mean's tangent
+    emp = np.cov(dev.T)
+    assert np.abs(emp - cov[0, 20, 3:6, 3:6]).max() < 0.1 * np.abs(cov[0, 20, 3:6, 3:6]).max()
+    assert np.abs(s[0, :, 20, :3].mean(0) - y[0, 20, :3]).max() < 4 * np.sqrt(
+        cov[0, 20, :3, :3].diagonal().max() / 4000
+    )
