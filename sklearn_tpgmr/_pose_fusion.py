@@ -97,7 +97,9 @@ def manifold_product(mean_e, mean_q, prec, weights=None, *, return_cov=True):
         lam[..., :a, a:] = np.einsum("...pik,...pjk->...ij", P_eo, R)
         lam[..., a:, :a] = np.swapaxes(lam[..., :a, a:], -1, -2)
         lam[..., a:, a:] = np.einsum("...pik,...pjk->...ij", R @ P_oo, R)
-        step = np.linalg.solve(lam, eta[..., None])[..., 0]
+        # Unrolled LDLᵀ on the entries (_gaussian.py): no per-matrix LAPACK call.
+        factors = G.ldl_soa(np.moveaxis(lam, (-2, -1), (0, 1)), "product precision")
+        step = np.moveaxis(G.ldl_solve_soa(factors, np.moveaxis(eta, -1, 0)), 0, -1)
         mu_e = mu_e + step[..., :a]
         mu_q = exp_map(mu_q, step[..., a:])
         if not (

@@ -279,11 +279,26 @@ def frechet_mean(q, weights=None, *, axis=0, init=None, tol=FRECHET_TOL, max_ite
     for _ in range(max_iter):
         u = log_map(mu, q)  # (..., n, 3)
         gradient = np.matmul(w[..., None, :], u)[..., 0, :]
-        step = np.linalg.solve(_karcher_hessian(u, w), gradient[..., None])
-        mu = exp_map(mu, np.swapaxes(step, -1, -2))
+        step = _solve_sym3(_karcher_hessian(u, w), gradient)[..., None, :]
+        mu = exp_map(mu, step)
         if not np.abs(step).max(initial=0.0) > tol:
             break
     return mu[..., 0, :]
+
+
+def _solve_sym3(H, g):
+    """``H⁻¹ g`` for symmetric positive-definite 3 x 3 matrices, by the adjugate (element-wise:
+    a batched LAPACK call costs about a microsecond per tiny system)."""
+    a, b, c = H[..., 0, 0], H[..., 1, 1], H[..., 2, 2]
+    d, e, f = H[..., 0, 1], H[..., 1, 2], H[..., 0, 2]
+    A, B, C = b * c - e * e, a * c - f * f, a * b - d * d
+    D, E, F = f * e - d * c, d * f - a * e, d * e - b * f  # cofactors (0,1), (1,2), (0,2)
+    det = a * A + d * D + f * F
+    x, y, z = g[..., 0], g[..., 1], g[..., 2]
+    return (
+        np.stack([A * x + D * y + F * z, D * x + B * y + E * z, F * x + E * y + C * z], -1)
+        / det[..., None]
+    )
 
 
 def _karcher_hessian(u, w):
