@@ -229,18 +229,13 @@ def test_sawyer_adapter_emits_and_writes_back_quaternions(tmp_path, pick):
     assert np.allclose(poses[..., 1:4], pick.X[..., POS])
     assert geodesic_angle(poses[..., 4:8], pick.X[..., QUAT]).max() < 1e-12
     assert len(list(tmp_path.glob("*.csv"))) == n
-    # Frames from object poses, in the states' unit, quaternions and yaws alike.
-    yaw = np.radians([20.0, 50.0])
-    quats = Rotation.from_euler("z", yaw[:, None]).as_quat()
-    F = adapter.frames_for(pick.frames[:2, 1, :3, 8] / 1.0, [0.1, 0.2, 0.3], rotations=quats)
-    assert F.shape == (2, 2, 9, 9) and np.allclose(F[:, 0, :3, 8], 100 * pick.frames[:2, 1, :3, 8])
-    assert np.allclose(
-        F, adapter.frames_for(pick.frames[:2, 1, :3, 8], [0.1, 0.2, 0.3], rotations=-quats)
-    )
-    assert np.allclose(
-        F, adapter.frames_for(pick.frames[:2, 1, :3, 8], [0.1, 0.2, 0.3], rotations=yaw)
-    )
-    assert np.allclose(F[:, 1, :3, :3], np.eye(3)) and np.allclose(F[:, :, 3:8, 3:8], np.eye(5))
+    # Frames from object poses, in the states' unit, the quaternion's sign irrelevant.
+    positions, quats = pick.frames[:2, 1, :3, 8], pick.object_quat[:2]
+    F = adapter.frames_from_pose(positions, quats)
+    assert F.shape == (2, 9, 9) and np.allclose(F[:, :3, 8], 100 * positions)
+    assert np.allclose(F[:, :3, :3], pick.frames[:2, 1, :3, :3])
+    assert np.allclose(F, adapter.frames_from_pose(positions, -quats))
+    assert np.allclose(F[:, 3:8, 3:8], np.eye(5)) and np.allclose(F[:, 3:8, :3], 0.0)
 
 
 def test_mpgmm_stays_euclidean(pick):
