@@ -51,7 +51,11 @@ class TrajectoryRegressorMixin(DemonstrationTagsMixin, RegressorMixin):
 
         ``sqrt`` of the mean over steps of the squared Euclidean error, averaged over
         demonstrations; larger is better, so ``cross_val_score(model, X, frames,
-        cv=LeaveOneOut())`` runs the paper's leave-one-out protocol.
+        cv=LeaveOneOut())`` runs the paper's leave-one-out protocol. A pose model
+        (``orientation`` set) scores its positions alone,
+        ``-position_rmse(X, self.predict(frames))`` (:func:`~sklearn_tpgmr.metrics.position_rmse`),
+        so that metres are never added to radians; its orientation error is
+        :func:`~sklearn_tpgmr.metrics.orientation_error`.
 
         Parameters
         ----------

@@ -111,6 +111,10 @@ class SawyerTrajectoryAdapter(
         of the demonstrated positions.
     table_height : float, default=None
         Height ``z`` (recording units) of a table plane no position may go below.
+    state : {"rotvec", "quaternion"}, default="rotvec"
+        How the states hold the orientation: rotation vectors (the paper's state) or unit
+        quaternions ``(x, y, z, w)`` in columns 3-6, one more feature (the pose model's;
+        ``orientation_reference`` only matters for ``"rotvec"``).
 
     Attributes
     ----------
