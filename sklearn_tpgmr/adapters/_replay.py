@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation
 from sklearn.utils import Bunch
 from sklearn.utils.validation import check_is_fitted
 
+from ..manifold import continuous_sign
 from ._raw import fail, is_path
 from .rotations import quaternions_from_rotvec
 
@@ -178,7 +179,7 @@ class ReplayMixin:
         S = np.asarray(X, dtype=float)
         single = S.ndim == 2
         S = S[None] if single else S
-        names = "[x, y, z, rx, ry, rz" + ("]" if self.hand is None else ", hand]")
+        names = f"[{', '.join(self.get_feature_names_out())}]"
         if S.ndim != 3 or S.shape[-1] != self._n_features:
             raise ValueError(
                 f"X must be state trajectories of shape (n_trajectories, n_steps, "
@@ -186,6 +187,8 @@ class ReplayMixin:
             )
         if not np.all(np.isfinite(S)):
             raise ValueError("X must be finite; found NaN or inf.")
+        if self.state == "quaternion" and not (np.linalg.norm(S[..., 3:7], axis=-1) > 1e-6).all():
+            raise ValueError("X holds a zero quaternion (columns 3-6); found norm 0.")
         return S, single
 
     def _check_start(self, start, blend_steps, n_steps):
@@ -252,19 +255,27 @@ class ReplayMixin:
         if path is not None:  # refused before any work, so nothing is half written
             files = replay_files(path, n, protected=self.source_files_, overwrite=overwrite)
         position = S[..., :3] / self.position_scale
-        quaternion = quaternions_from_rotvec(S[..., 3:6])
+        pose_state = self.state == "quaternion"  # unit quaternions in columns 3-6
+        if pose_state:
+            q = S[..., 3:7]
+            quaternion = continuous_sign(q / np.linalg.norm(q, axis=-1, keepdims=True), axis=-2)
+        else:
+            quaternion = quaternions_from_rotvec(S[..., 3:6])
         if start is not None:
             start, n_blend = self._check_start(start, blend_steps, T)
             position, quaternion = blend_start(position, quaternion, start, n_blend)
-            quaternion = quaternions_from_rotvec(
-                Rotation.from_quat(quaternion.reshape(-1, 4)).as_rotvec().reshape(n, T, 3)
-            )
+            if pose_state:
+                quaternion = continuous_sign(quaternion, axis=-2)
+            else:
+                quaternion = quaternions_from_rotvec(
+                    Rotation.from_quat(quaternion.reshape(-1, 4)).as_rotvec().reshape(n, T, 3)
+                )
         t = np.broadcast_to(np.linspace(0.0, self.duration_, T), (n, T))
         columns = {"time": t[..., None], "position": position, "quaternion": quaternion}
         if self.hand is not None:
             low, high = self.hand_range_
             columns["hand"] = hand_command(
-                S[..., 6:], self.hand_output, low, high, self.hand_threshold
+                S[..., self._n_features - 1 :], self.hand_output, low, high, self.hand_threshold
             )
         if velocities is not None:
             columns["velocity"] = self._velocities(velocities, S.shape)

@@ -17,6 +17,7 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from ..frames import from_pose
+from ..manifold import continuous_sign
 from ..metrics import critical_points
 from ..preprocessing import interpolate_rows
 from ._align import dtw_grids, medoid, moving_span
@@ -179,6 +180,7 @@ class SawyerTrajectoryAdapter(
         "workspace": [StrOptions({"warn", "raise", "ignore"})],
         "workspace_margin": [Interval(numbers.Real, 0.0, None, closed="left")],
         "table_height": [Interval(numbers.Real, None, None, closed="neither"), None],
+        "state": [StrOptions({"rotvec", "quaternion"})],
     }
 
     def __init__(
@@ -203,6 +205,7 @@ class SawyerTrajectoryAdapter(
         workspace="warn",
         workspace_margin=0.05,
         table_height=None,
+        state="rotvec",
     ):
         self.n_steps = n_steps
         self.hand = hand
@@ -223,11 +226,13 @@ class SawyerTrajectoryAdapter(
         self.workspace = workspace
         self.workspace_margin = workspace_margin
         self.table_height = table_height
+        self.state = state
 
     # -- reading and resampling --------------------------------------------------------------
     @property
     def _n_features(self):
-        return 6 if self.hand is None else 7
+        # Position (3), orientation (3 rotation-vector or 4 quaternion columns), hand (0 or 1).
+        return 6 + (self.state == "quaternion") + (self.hand is not None)
 
     def _read(self, X):
         """Validated recordings, one Bunch (time, position, quaternion, hand) each, trimmed."""
@@ -306,8 +311,12 @@ class SawyerTrajectoryAdapter(
 
     def _states(self, recordings):
         pos, quat, hand = self._resample(recordings)
-        rotvec = continuous_rotvec(quat, self.reference_rotvec_)
-        parts = [pos * self.position_scale, rotvec] + ([] if hand is None else [hand[..., None]])
+        if self.state == "quaternion":
+            orientation = continuous_sign(quat, axis=-2)
+        else:
+            orientation = continuous_rotvec(quat, self.reference_rotvec_)
+        parts = [pos * self.position_scale, orientation]
+        parts += [] if hand is None else [hand[..., None]]
         return np.concatenate(parts, axis=-1)
 
     @_fit_context(prefer_skip_nested_validation=True)
@@ -397,7 +406,9 @@ class SawyerTrajectoryAdapter(
         -------
         names : ndarray of str, shape (7,), or (6,) when ``hand=None``
         """
-        names = ["x", "y", "z", "rx", "ry", "rz"] + ([] if self.hand is None else [self.hand])
+        quaternion = self.state == "quaternion"
+        orientation = ["qx", "qy", "qz", "qw"] if quaternion else ["rx", "ry", "rz"]
+        names = ["x", "y", "z", *orientation] + ([] if self.hand is None else [self.hand])
         return np.asarray(names, dtype=object)
 
     def score_features(self):
@@ -411,7 +422,7 @@ class SawyerTrajectoryAdapter(
         -------
         indices : ndarray of int, shape (4,), or (3,) when ``hand=None``
         """
-        return np.array([0, 1, 2] + ([] if self.hand is None else [6]))
+        return np.array([0, 1, 2] + ([] if self.hand is None else [self._n_features - 1]))
 
     def set_output(self, *, transform=None):
         """Refuse DataFrame output: states are 3-D, ``(n_recordings, n_steps, n_features)``.
