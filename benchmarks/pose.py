@@ -9,7 +9,7 @@ rotations), 5 components.
   (the same EM on half the frames: a lower bound of what a per-step TP-GMM would take).
 - ``P2``: ``predict`` of 1 query, both fusion orders (target 1 ms on 2 cores). The reference is
   the per-step GMR of ``reference_pose.py`` for one frame.
-- ``P3``: ``predict`` of 10,000 queries (target 2 s on 2 cores).
+- ``P3``: ``predict`` of 10,000 queries (target 2 s on 2 cores); peak memory of 1,000.
 """
 
 from sklearn_tpgmr import TPGMR
@@ -47,7 +47,7 @@ def pose_cases(cfg, row, timed, peak_mb):
     data, quats = _single_frame(demos)
     out = []
     fit = timed(
-        lambda: TPGMR(n_components=_K, orientation=3).fit(X, F), max(3, cfg["repeats"] // 4)
+        lambda: TPGMR(n_components=_K, orientation=3).fit(X, F), max(1, cfg["repeats"] // 7), 0
     )
     ref = timed(lambda: fit_pose_gmm(data, quats, n_components=_K), 1, warmup=0)
     model = TPGMR(n_components=_K, orientation=3).fit(X, F)
@@ -80,8 +80,10 @@ def pose_cases(cfg, row, timed, peak_mb):
                 data="make_pick",
             )
         )
-        many = timed(lambda m=model: m.predict(queries), max(2, cfg["repeats"] // 4))
-        peak = peak_mb(lambda m=model: m.predict(queries))
+        # Seconds to minutes per call on a busy machine: few runs, no warm-up; the peak memory
+        # of a tenth of the queries.
+        many = timed(lambda m=model: m.predict(queries), max(1, cfg["repeats"] // 7), warmup=0)
+        peak = peak_mb(lambda m=model: m.predict(queries[:1000]))
         out.append(
             row(
                 "P3",
