@@ -288,7 +288,7 @@ def reseed(data, local_q, params, bad):
 
 def degenerate(params, n_points):
     """Components that are empty or singular in some frame, and the singular ones."""
-    return _degenerate(params[0], params[3], n_points)
+    return _degenerate(params[0], params[3], n_points)[:2]
 
 
 def fit_pose_em(
