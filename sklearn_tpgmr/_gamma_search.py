@@ -10,7 +10,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 from sklearn.base import clone
 
-from ._fusion import FUSIONS, frame_maps
+from ._fusion import frame_maps
 from .relevance import frame_relevance_weights, gamma_grid_points, trajectory_costs
 
 
@@ -74,7 +74,7 @@ class _GammaCost(_CostRecord):
     def __init__(self, model, X, frames):
         super().__init__(model.verbose)
         self.model, self.X = model, X
-        self.kernel = FUSIONS[model.fusion]
+        self.kernel = model._kernel()  # the pose model's with orientation set
         self.state = model._reproduction_
         self.moved = self.kernel.move(self.state, *frame_maps(frames))
         K, P, D = model.means_.shape
@@ -82,6 +82,8 @@ class _GammaCost(_CostRecord):
             K, P, D, X.shape[1], True, frames.ndim == 5
         )
         self.batch_size = max(1, self._BATCH_DOUBLES // per_gamma)
+        if getattr(model, "orientation", None) is not None:  # a pose kernel: one γ at a time
+            self.batch_size = 1
 
     def evaluate(self, gammas):
         """Costs of every γ in ``gammas``, fused ``batch_size`` at a time."""
@@ -98,11 +100,16 @@ class _GammaCost(_CostRecord):
             if G > 1:
                 state, moved = self.kernel.repeat(state, moved, G)
             mean, cov = self.kernel.fuse(state, moved, weights, True)
-            d = mean.shape[-1]
+            target = self.X
+            if getattr(m, "orientation", None) is not None:  # the error in tangent space
+                from ._pose_model import pose_error
+
+                target, mean = pose_error(m, self.X, mean)[None], np.zeros(cov.shape[:-1])
+            d, e = mean.shape[-1], cov.shape[-1]
             mean = np.swapaxes(mean.reshape(n, G, T, d), 0, 1)
-            cov = np.swapaxes(cov.reshape(n, G, T, d, d), 0, 1)
+            cov = np.swapaxes(cov.reshape(n, G, T, e, e), 0, 1)
             out[start : start + G] = trajectory_costs(
-                self.X, mean, cov, m.cost_weighting, m.normalize_cost
+                target, mean, cov, m.cost_weighting, m.normalize_cost
             )
         return out
 
