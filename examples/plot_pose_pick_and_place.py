@@ -115,7 +115,7 @@ def triads(ax, positions, quaternions, length, **style):
             ax.plot(*np.stack([p, q]).T, color=colour, **style)
 
 
-fig = plt.figure(figsize=(12, 5.5))
+fig = plt.figure(figsize=(13, 6))
 for col, (name, p) in enumerate((("pose model", poses), ("rotation vectors", rv_poses))):
     ax = fig.add_subplot(1, 2, col + 1, projection="3d")
     for x in demos.X:
@@ -126,10 +126,11 @@ for col, (name, p) in enumerate((("pose model", poses), ("rotation vectors", rv_
         triads(ax, p[i, every, 1:4], p[i, every, 4:8], 0.04, lw=1)
         triads(ax, new_positions[i, 1:], new_quaternions[i, 1:], 0.08, lw=3)
     ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title=name)
-    ax.set_box_aspect((1, 1, 0.5))
+    ax.set(xticks=[0.0, 0.2, 0.4, 0.6], yticks=[-0.4, -0.2, 0.0, 0.2], zticks=[0.0, 0.1, 0.2, 0.3])
+    ax.set_box_aspect((1, 1, 0.5), zoom=0.8)  # room for the tick labels
     ax.legend(loc="upper left")
 fig.suptitle("Pick and place with orientation: quaternions on their manifold vs rotation vectors")
-fig.tight_layout()
+fig.subplots_adjust(left=0.02, right=0.9, bottom=0.08, top=0.9, wspace=0.25)
 
 # %%
 # Orientation error along the path
