@@ -173,7 +173,11 @@ def run_horticulture(
     # Each task gets its participant's recordings and only the tray, bucket and home, not the
     # whole study: tasks are pickled to workers (processes, Dask) one by one.
     scene = Bunch(tray=study.tray, bucket=study.bucket, home=study.home)
-    tasks = Parallel(n_jobs=n_jobs, return_as="generator")(
+    try:  # streamed, so that progress reports each participant as it completes
+        parallel = Parallel(n_jobs=n_jobs, return_as="generator")
+    except ValueError:  # a backend that cannot stream (joblib 1.3's Dask): all at the end
+        parallel = Parallel(n_jobs=n_jobs)
+    tasks = parallel(
         delayed(_participant)(
             study.recordings[p], np.asarray(study.targets[p]), scene, models, adapter
         )
