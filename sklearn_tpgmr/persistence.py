@@ -33,6 +33,7 @@ would expand to gigabytes is refused in milliseconds; see its ``max_bytes`` and 
 import io
 import json
 import numbers
+import pickle
 import warnings
 import zipfile
 import zlib
@@ -214,7 +215,10 @@ def _trusted_names(trusted):
     names = []
     for item in items:
         if isinstance(item, type) or callable(item):
-            names.append(f"{item.__module__}.{item.__qualname__}")
+            name = getattr(item, "__qualname__", item.__name__)
+            # NumPy < 2's ufuncs have no __module__: found in sys.modules, as skops finds it.
+            module = getattr(item, "__module__", None) or pickle.whichmodule(item, name)
+            names.append(f"{module}.{name}")
         elif isinstance(item, str):
             names.append(item)
         else:

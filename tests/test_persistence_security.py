@@ -5,6 +5,8 @@ message naming the file and the problem."""
 
 import io
 import json
+import pickle
+import re
 import tracemalloc
 import warnings
 import zipfile
@@ -167,11 +169,13 @@ def test_numpy_ufuncs_are_not_trusted_by_default(demos, tmp_path):
     )
     path = tmp_path / "search.skops"
     dump(search, path)
-    assert "numpy.multiply" not in sio.get_untrusted_types(file=path)  # skops trusts it
-    with pytest.raises(UntrustedTypesFoundException, match="numpy.multiply"):
+    # skops's name for it: numpy.multiply, or numpy.core._multiarray_umath.multiply on NumPy < 2
+    name = f"{pickle.whichmodule(np.multiply, 'multiply')}.multiply"
+    assert name not in sio.get_untrusted_types(file=path)  # skops trusts it
+    with pytest.raises(UntrustedTypesFoundException, match=re.escape(name)):
         load(path)
     assert load(path, trusted=[np.multiply]).scoring is np.multiply
-    assert load(path, trusted=["numpy.multiply"]).scoring is np.multiply
+    assert load(path, trusted=[name]).scoring is np.multiply
 
 
 def test_other_estimators_are_not_trusted_by_default(model, tmp_path):
