@@ -134,7 +134,11 @@ def _skops_io():
 # estimators: a file naming one is refused.
 _PLAIN_TYPES = frozenset(
     [f"builtins.{t}" for t in ("dict", "list", "tuple", "str", "int", "float", "bool")]
-    + ["numpy.ndarray", "numpy.ma.MaskedArray", "numpy.random.mtrand.RandomState"]
+    # Named from the types: MaskedArray's module is numpy.ma.core before NumPy 2, numpy.ma after.
+    + [
+        f"{t.__module__}.{t.__name__}"
+        for t in (np.ndarray, np.ma.MaskedArray, np.random.RandomState)
+    ]
     + sorted(
         {
             f"{t.__module__}.{t.__name__}"
