@@ -17,6 +17,8 @@ the Gauss–Newton mean runs a small fixed number of vectorised iterations, neve
 
 import numpy as np
 
+from ._compat import canonical_quaternions
+
 __all__ = [
     "quat_multiply",
     "quat_inverse",
@@ -426,7 +428,7 @@ def polar_rotation(A):
     >>> from sklearn_tpgmr.manifold import polar_rotation
     >>> R = Rotation.from_rotvec([0.0, 0.0, 0.5])
     >>> q = polar_rotation(R.as_matrix() @ np.diag([2.0, 3.0, 0.5]))   # scale on the right
-    >>> np.allclose(q, R.as_quat(canonical=True))
+    >>> bool(np.allclose(q, R.as_quat()))      # w > 0 already for this rotation
     True
     """
     from scipy.spatial.transform import Rotation
@@ -440,5 +442,5 @@ def polar_rotation(A):
         )
     R = U @ Vt
     lead = R.shape[:-2]
-    q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat(canonical=True)
+    q = canonical_quaternions(Rotation.from_matrix(R.reshape(-1, 3, 3)))  # SciPy 1.10 too
     return q.reshape(lead + (4,))
