@@ -76,8 +76,10 @@ def test_frechet_mean_of_two_points_is_the_slerp(quats):
 
 def test_frechet_mean_is_batched_and_stationary(quats):
     q = quats.reshape(5, 10, 4)
-    near = Rotation.from_quat(q[:, :1]) * Rotation.from_rotvec(0.3 * q[..., :3])
-    q = near.as_quat() * np.where(np.arange(10) % 2, -1.0, 1.0)[:, None]
+    # Flat (50, 4) Rotations: SciPy < 1.15 holds no N-D stacks of rotations.
+    centres = Rotation.from_quat(np.repeat(q[:, :1], 10, axis=1).reshape(-1, 4))
+    near = (centres * Rotation.from_rotvec(0.3 * q[..., :3].reshape(-1, 3))).as_quat()
+    q = near.reshape(5, 10, 4) * np.where(np.arange(10) % 2, -1.0, 1.0)[:, None]
     w = np.random.default_rng(1).uniform(size=(5, 10))
     mean = frechet_mean(q, w, axis=1)
     assert mean.shape == (5, 4)
@@ -104,6 +106,6 @@ def test_geodesic_angle_and_polar_rotation(quats):
     R = Rotation.from_quat(p)
     S = np.random.default_rng(3).normal(size=(25, 3, 3))
     A = R.as_matrix() @ (np.eye(3) + 0.2 * S @ np.swapaxes(S, 1, 2))  # rotation times SPD
-    assert np.allclose(polar_rotation(A), R.as_quat(canonical=True), atol=1e-12)
+    assert np.allclose(polar_rotation(A), canonical_sign(R.as_quat()), atol=1e-12)
     with pytest.raises(ValueError, match="positive determinant"):
         polar_rotation(-np.eye(3))
