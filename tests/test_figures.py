@@ -27,6 +27,11 @@ from matplotlib.text import Text  # noqa: E402
 
 from sklearn_tpgmr import plotting  # noqa: E402
 
+# Before Matplotlib 3.11 the tight box of a 3-D axes counts its hidden 2-D spines at made-up
+# positions (seen: x = 2946 px in a 1300 px figure), so the clipping check of 3-D axes runs at
+# 3.11 and later only; their labels and legends are checked at every version.
+_OLD_MPL_3D_BBOX = tuple(int(v) for v in matplotlib.__version__.split(".")[:2]) < (3, 11)
+
 EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("plot_*.py"))
 
 
@@ -92,6 +97,8 @@ def figure_problems(fig, name):
     for k, ax in enumerate(fig.axes):
         for axis in (ax.xaxis, ax.yaxis):
             ticks.update(id(t) for t in axis.get_ticklabels(which="both"))
+        if ax.name == "3d" and _OLD_MPL_3D_BBOX:
+            continue
         if ax.get_visible() and outside(ax.get_tightbbox(renderer)):
             problems.append(f"{name} axes {k} ({ax.get_title()!r}): clipped at the edge")
     for text in fig.findobj(Text):
