@@ -23,9 +23,7 @@ SKIP = {
     "scaling.rst": "starts a Dask cluster and a remote scheduler (tests/test_dask.py covers it)",
 }
 #: Single blocks left out, (page, 1-based block number): reason.
-SKIP_BLOCKS = {
-    ("control.rst", 3): "TPGMR(orientation=...) is the pose models' API, not in the package yet",
-}
+SKIP_BLOCKS = {}
 
 
 def code_blocks(page):
