@@ -24,16 +24,15 @@ from ._blas import single_thread_blas
 from ._criteria import TPGMMCriteriaMixin
 from ._docstrings import fill_doc
 from ._em import MIN_ITER, normalize_log_prob, run_em
+from ._local_data import local_data, regularization_scale, resolve_times
 from ._validation import (
     MAX_ABS_VALUE,
     Integers,
     check_demos,
     check_frames,
     check_n_components,
-    check_times,
     warn_frame_units,
 )
-from .frames import to_local
 
 __all__ = ["TPGMM", "local_data"]
 
@@ -62,51 +61,6 @@ def _em_blas_threads(size):
     if size < _SINGLE_THREAD_ABOVE:
         return contextlib.nullcontext()
     return single_thread_blas()
-
-
-def local_data(X, frames, times):
-    """Stack ``[t, A_j^{-1}(x - b_j)]`` for every point and frame.
-
-    Parameters
-    ----------
-    X : ndarray of shape (n_demos, n_steps, d)
-    frames : ndarray of shape (n_demos, P, d+1, d+1) or (n_demos, n_steps, P, d+1, d+1)
-    times : ndarray of shape (n_steps,)
-
-    Returns
-    -------
-    data : ndarray of shape (n_demos * n_steps, P, d + 1)
-        Time in column 0, local coordinates after it (paper eq. 2 with the time block of A = 1).
-
-    Examples
-    --------
-    One demonstration of two steps along x, seen from a frame at the origin and from one at
-    ``(2, 0)``:
-
-    >>> import numpy as np
-    >>> from sklearn_tpgmr.frames import from_pose
-    >>> from sklearn_tpgmr.mixture import local_data
-    >>> X = np.array([[[1.0, 0.0], [2.0, 0.0]]])
-    >>> frames = np.stack([from_pose([0.0, 0.0]), from_pose([2.0, 0.0])])[None]
-    >>> local_data(X, frames, np.array([0.0, 1.0]))
-    array([[[ 0.,  1.,  0.],
-            [ 0., -1.,  0.]],
-    <BLANKLINE>
-           [[ 1.,  2.,  0.],
-            [ 1.,  0.,  0.]]])
-    """
-    if frames.ndim == 4:
-        # One inverse per demonstration and frame, applied to all its steps (to_local solves a
-        # system per point).
-        A, b = frames[..., :-1, :-1], frames[..., :-1, -1]
-        B = np.linalg.inv(A)  # (n, P, d, d)
-        diff = X[:, None, :, :] - b[:, :, None, :]  # (n, P, T, d)
-        local = np.matmul(diff, np.swapaxes(B, -1, -2)).transpose(0, 2, 1, 3)
-    else:
-        local = to_local(X, frames)
-    n, T, P, d = local.shape
-    t = np.broadcast_to(times[None, :, None, None], (n, T, P, 1))
-    return np.concatenate([t, local], axis=-1).reshape(n * T, P, d + 1)
 
 
 def _estimate_log_prob(data, weights, means, covariances):
@@ -255,34 +209,6 @@ def _init_resp(data, n_components, init_params, random_state):
         return (labels[:, None] == np.arange(n_components)).astype(float)
     resp = random_state.uniform(size=(N, n_components))
     return resp / resp.sum(axis=1, keepdims=True)
-
-
-def regularization_scale(data, reg_covar_scale="absolute"):
-    """Per-frame, per-dimension factors of ``reg_covar``: ``(P, D)`` from local data ``(N, P, D)``.
-
-    ``"absolute"``: ones (``reg_covar`` is in the units of the data, as PbDlib). ``"relative"``:
-    the variance of the time stamps for the time dimension and, in every frame, the mean
-    variance of the local coordinates for its spatial dimensions, so that ``reg_covar`` is a
-    fraction of the data's spread and the model does not depend on the units (it is the same
-    model for positions in metres or in millimetres, or times in seconds or in steps). Shared by
-    every estimator built on a TP-GMM (EM, the ``"gmr"`` fusion and the frame relevance).
-    """
-    P, D = data.shape[1:]
-    if reg_covar_scale == "absolute":
-        return np.ones((P, D))
-    variance = data.var(axis=0)  # (P, D)
-    spatial = variance[:, 1:].mean(axis=1)
-    # Varying by more than round-off: a range of a few units in the last place is none.
-    varies = np.ptp(data, axis=0) > 8 * np.finfo(float).eps * np.abs(data).max(axis=0)
-    if not (varies[0, 0] and np.all(varies[:, 1:].any(axis=1))):
-        what = f"the local coordinates in frame {int(np.argmin(varies[:, 1:].any(axis=1)))}"
-        if not varies[0, 0]:
-            what = "the time stamps"
-        raise ValueError(
-            f"reg_covar_scale='relative' scales reg_covar by the data's variance, but {what} do "
-            "not vary; use reg_covar_scale='absolute'."
-        )
-    return np.column_stack([np.full(P, variance[0, 0]), np.repeat(spatial[:, None], D - 1, 1)])
 
 
 def _degenerate(weights, covariances, N):
@@ -446,14 +372,6 @@ def fit_tpgmm(
             stacklevel=5,
         )
     return {"weights": weights, "means": means, "covariances": covariances, **diagnostics}
-
-
-def resolve_times(times, n_steps):
-    """The estimator's ``times`` parameter as validated stamps (``None``: ``linspace(0, 1)``)."""
-    if times is None:
-        return np.linspace(0.0, 1.0, n_steps)
-    # A copy, so that the fitted times_ never aliases the user's parameter.
-    return check_times(times, n_steps).copy()
 
 
 class TPGMMFitMixin:
