@@ -9,7 +9,8 @@ trajectories of that trajectory's figure, or with ``per_trajectory=True`` the fi
   extrapolation grid, Table II): :func:`end_point_error`, :func:`path_length`, and the constraint
   error of :func:`constraint_error` with boxes from :func:`constraint_boxes`.
 - The task's own events in a pick-and-place trajectory: :func:`critical_points` (start, grab,
-  place; the horticulture experiment's figure).
+  place, with the position and orientation there; the horticulture experiment's figure) and
+  :func:`critical_point_errors` (distances and geodesic angles between two sets of them).
 - Poses (positions and unit quaternions, see ``orientation`` of the estimators): the geodesic
   :func:`orientation_error` (radians or degrees) and the :func:`position_rmse` of the position
   columns alone, so that metres are never added to radians.
@@ -19,8 +20,8 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.utils import Bunch
 
+from ._critical_points import critical_point_errors, critical_points
 from ._validation import _as_float_array, check_frames
 from .frames import to_local
 
@@ -33,6 +34,7 @@ __all__ = [
     "constraint_boxes",
     "constraint_error",
     "critical_points",
+    "critical_point_errors",
     "orientation_error",
     "position_rmse",
 ]
@@ -405,85 +407,6 @@ def constraint_error(boxes, y_pred, frames, *, per_box=False, per_trajectory=Fal
     if not per_box:
         err = err.sum(axis=-1)
     return err if per_trajectory else err.mean(axis=0) if per_box else float(err.mean())
-
-
-# -- critical points -----------------------------------------------------------------------------
-def critical_points(trajectories, *, threshold=0.5):
-    """Start, grab (the hand closes) and place (the hand opens) points of trajectories.
-
-    The hand counts as closed where its signal is above ``threshold``. The grab is the first
-    crossing from open to closed, the place the first crossing back to open after it; their
-    positions are interpolated linearly at the crossing between the two steps around it.
-
-    Parameters
-    ----------
-    trajectories : array-like of shape (..., n_steps, 7) or (..., n_steps, 9)
-        State trajectories ``[x, y, z, rx, ry, rz, hand]`` (what the adapter's ``transform``
-        and the estimators' ``predict`` give) or poses ``[time, x, y, z, qx, qy, qz, qw,
-        hand]`` (what ``inverse_transform`` gives); positions come out in the input's units.
-    threshold : float, default=0.5
-        Hand signal above which the hand is closed.
-
-    Returns
-    -------
-    points : sklearn.utils.Bunch
-        ``position`` of shape (..., 3, 3): start, grab and place positions (NaN where not
-        found); ``index`` of shape (..., 3): the step at (start) or just after (grab, place) each
-        point, -1 where not found; ``found`` of shape (..., 3), bool; ``names`` =
-        ``("start", "grab", "place")``.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from sklearn_tpgmr.metrics import critical_points
-    >>> traj = np.zeros((5, 7))
-    >>> traj[:, 0] = np.arange(5.0)                   # x moves 0, 1, 2, 3, 4
-    >>> traj[:, 6] = [0, 0, 1, 1, 0]                  # close between 1 and 2, open between 3 and 4
-    >>> points = critical_points(traj)
-    >>> points.position[:, 0], points.index
-    (array([0. , 1.5, 3.5]), array([0, 2, 4]))
-    """
-    Y = np.asarray(trajectories, dtype=float)
-    if Y.ndim < 2 or Y.shape[-1] not in (7, 9):
-        raise ValueError(
-            "trajectories must have shape (..., n_steps, 7) (states) or (..., n_steps, 9) "
-            f"(poses); found {Y.shape}."
-        )
-    lead = Y.shape[:-2]
-    T = Y.shape[-2]
-    if T < 2:
-        raise ValueError(f"trajectories need at least 2 steps; found {T}.")
-    Y = Y.reshape((-1, T, Y.shape[-1]))
-    pos = Y[..., :3] if Y.shape[-1] == 7 else Y[..., 1:4]
-    h = Y[..., -1]
-    closed = h > threshold
-    closes = ~closed[:, :-1] & closed[:, 1:]  # crossing between step j and j + 1
-    opens = closed[:, :-1] & ~closed[:, 1:]
-    grab_found = closes.any(axis=1)
-    grab = np.argmax(closes, axis=1)
-    after = np.arange(T - 1)[None, :] > grab[:, None]
-    opens_after = opens & after & grab_found[:, None]
-    place_found = opens_after.any(axis=1)
-    place = np.argmax(opens_after, axis=1)
-    rows = np.arange(Y.shape[0])
-
-    def at_crossing(j):
-        h0, h1 = h[rows, j], h[rows, j + 1]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            f = np.clip(np.nan_to_num((threshold - h0) / (h1 - h0)), 0.0, 1.0)
-        return pos[rows, j] + f[:, None] * (pos[rows, j + 1] - pos[rows, j])
-
-    found = np.stack([np.ones_like(grab_found), grab_found, place_found], axis=1)
-    index = np.stack([np.zeros_like(grab), grab + 1, place + 1], axis=1)
-    position = np.stack([pos[:, 0], at_crossing(grab), at_crossing(place)], axis=1)
-    index = np.where(found, index, -1)
-    position = np.where(found[..., None], position, np.nan)
-    return Bunch(
-        position=position.reshape(lead + (3, 3)),
-        index=index.reshape(lead + (3,)),
-        found=found.reshape(lead + (3,)),
-        names=("start", "grab", "place"),
-    )
 
 
 # -- poses -----------------------------------------------------------------------------------

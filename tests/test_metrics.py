@@ -2,13 +2,17 @@
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation, Slerp
 
-from sklearn_tpgmr.datasets import make_reaching
+from sklearn_tpgmr.datasets import make_pick, make_reaching
 from sklearn_tpgmr.frames import from_pose, to_local
+from sklearn_tpgmr.manifold import geodesic_angle
 from sklearn_tpgmr.metrics import (
     ConstraintBoxes,
     constraint_boxes,
     constraint_error,
+    critical_point_errors,
+    critical_points,
     end_point_error,
     mean_euclidean_error,
     path_length,
@@ -151,3 +155,152 @@ def test_constraint_error_checks_features_and_frames():
         constraint_error(boxes, np.zeros((1, 20, 3)), np.zeros((1, 2, 4, 4)))
     with pytest.raises(ValueError, match="do not match"):
         constraint_error(boxes, np.zeros((1, 20, 2)), np.broadcast_to(np.eye(3), (2, 2, 3, 3)))
+
+
+# -- critical points of pose trajectories ---------------------------------------------------------
+def _reference_points(Y, pos_cols, quat_of, threshold=0.5):
+    """Grab and place written out per trajectory and per step: the first upward crossing of the
+    hand, the first downward one after it; positions linear, orientations by scipy's Slerp."""
+    out = []
+    for y in Y:
+        h = y[:, -1]
+        points = [(y[0, pos_cols], quat_of(y[:1])[0])]
+        start = 0
+        for up in (True, False):
+            j = next(
+                (
+                    k
+                    for k in range(start, len(h) - 1)
+                    if ((h[k] <= threshold < h[k + 1]) if up else (h[k] > threshold >= h[k + 1]))
+                ),
+                None,
+            )
+            if j is None:
+                points.append((np.full(3, np.nan), np.full(4, np.nan)))
+                break
+            f = (threshold - h[j]) / (h[j + 1] - h[j])
+            p = y[j, pos_cols] + f * (y[j + 1, pos_cols] - y[j, pos_cols])
+            q = Slerp([0.0, 1.0], Rotation.from_quat(quat_of(y[j : j + 2])))(f).as_quat()
+            points.append((p, q))
+            start = j + 1
+        points += [(np.full(3, np.nan), np.full(4, np.nan))] * (3 - len(points))
+        out.append(points)
+    return out
+
+
+def _pick_states():
+    pick = make_pick(n_demos=5, n_steps=60, place=True, random_state=3)
+    return pick, pick.X
+
+
+def test_critical_points_of_quaternion_states_match_a_per_step_reference():
+    pick, X = _pick_states()
+    points = critical_points(X)
+    assert points.orientation.shape == (5, 3, 4) and np.all(points.found)
+    reference = _reference_points(X, slice(0, 3), lambda y: y[:, 3:7])
+    for m, ref in enumerate(reference):
+        for k, (p, q) in enumerate(ref):
+            np.testing.assert_allclose(points.position[m, k], p, atol=1e-12)
+            angle = Rotation.from_quat(q).inv() * Rotation.from_quat(points.orientation[m, k])
+            assert angle.magnitude() < 1e-9
+    assert np.all(points.orientation[..., 3] >= 0)  # one representative per orientation
+    # At the grab the gripper holds the object from the demonstrated offset (noise aside).
+    grab = Rotation.from_quat(points.orientation[:, 1])
+    offset = (grab.inv() * Rotation.from_quat(pick.grasp_quat)).magnitude()
+    assert np.degrees(offset).max() < 2.0
+
+
+def test_critical_points_are_the_same_for_q_and_minus_q_states_and_poses():
+    _, X = _pick_states()
+    points = critical_points(X)
+    flipped = X.copy()
+    signs = np.where(rng.random(X.shape[:2]) < 0.5, -1.0, 1.0)
+    flipped[..., 3:7] *= signs[..., None]
+    same = critical_points(flipped)
+    np.testing.assert_allclose(same.position, points.position, atol=1e-12)
+    np.testing.assert_allclose(same.orientation, points.orientation, atol=1e-12)
+    # The same trajectories as rotation-vector states and as poses (a time column first).
+    rotvec = Rotation.from_quat(X[..., 3:7].reshape(-1, 4)).as_rotvec().reshape(X.shape[:2] + (3,))
+    states = np.concatenate([X[..., :3], rotvec, X[..., 7:]], axis=-1)
+    time = np.broadcast_to(np.linspace(0.0, 2.0, X.shape[1])[None, :, None], X.shape[:2] + (1,))
+    for other in (critical_points(states), critical_points(np.concatenate([time, X], -1))):
+        np.testing.assert_allclose(other.position, points.position, atol=1e-12)
+        np.testing.assert_allclose(other.index, points.index)
+        np.testing.assert_allclose(
+            geodesic_angle(other.orientation, points.orientation), 0.0, atol=1e-7
+        )
+
+
+def test_critical_points_across_180_degrees_have_no_wrap():
+    # 179° then 181° about z (scipy's rotation vector wraps to -179°): half-way is 180°, not 0°.
+    rot = Rotation.from_euler("z", [[179.0], [181.0]], degrees=True)
+    states = np.zeros((2, 8))
+    states[:, 3:7] = rot.as_quat()
+    states[:, 7] = [0.0, 1.0]
+    rotvec = np.concatenate([states[:, :3], rot.as_rotvec(), states[:, 7:]], axis=-1)
+    assert rotvec[0, 5] * rotvec[1, 5] < 0  # the wrap is in the rotation vectors
+    for got in (critical_points(states), critical_points(rotvec, state="rotvec")):
+        grab = Rotation.from_quat(got.orientation[1])
+        target = Rotation.from_euler("z", 180.0, degrees=True)
+        assert (grab.inv() * target).magnitude() < 1e-12
+
+
+def test_critical_point_errors_against_scipy_and_written_out_distances():
+    _, X = _pick_states()
+    turn = Rotation.from_rotvec(
+        rng.normal(scale=0.3, size=(5, 1, 3)).repeat(X.shape[1], 1).reshape(-1, 3)
+    )
+    moved = X.copy()
+    moved[..., :3] += rng.normal(scale=0.02, size=(5, 1, 3))
+    moved[..., 3:7] = (
+        -(Rotation.from_quat(X[..., 3:7].reshape(-1, 4)) * turn).as_quat().reshape(5, -1, 4)
+    )  # the other sign as well
+    err = critical_point_errors(X, moved)
+    deg = critical_point_errors(X, moved, degrees=True)
+    a, b = critical_points(X), critical_points(moved)
+    for m in range(5):
+        for k in range(3):
+            d = np.sqrt(sum((b.position[m, k, i] - a.position[m, k, i]) ** 2 for i in range(3)))
+            assert err.position[m, k] == pytest.approx(d, rel=1e-12)
+            ra, rb = (
+                Rotation.from_quat(a.orientation[m, k]),
+                Rotation.from_quat(b.orientation[m, k]),
+            )
+            assert err.orientation[m, k] == pytest.approx((ra.inv() * rb).magnitude(), abs=1e-9)
+    np.testing.assert_allclose(deg.orientation, np.degrees(err.orientation))
+    assert err.orientation.max() > 0.1  # turned, so the test can fail
+    # One reference against many: broadcast; a point missing from either is NaN.
+    open_hand = moved.copy()
+    open_hand[1, :, -1] = 0.0
+    some = critical_point_errors(X[:1], open_hand)
+    assert some.position.shape == (5, 3) and some.found[1].tolist() == [True, False, False]
+    assert np.isnan(some.orientation[1, 1:]).all() and not np.isnan(some.orientation[0]).any()
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda X: critical_points(X[..., :7]), r"trajectories of 7 columns are ambiguous"),
+        (lambda X: critical_points(X[..., :7], state="quaternion"), r"state='quaternion'"),
+        (lambda X: critical_points(X, state="rotvec"), r"\(state='rotvec'\)"),
+        (lambda X: critical_points(X, state="euler"), r"state must be None"),
+        (lambda X: critical_points(X[..., :6]), r"trajectories must be"),
+        (lambda X: critical_points(2 * X), r"columns 3-6 are not unit quaternions"),
+        (
+            # a pose without its hand column: 8 columns, but not a quaternion state
+            lambda X: critical_points(
+                np.concatenate([np.ones(X.shape[:2] + (1,)), X[..., :7]], -1)
+            ),
+            r"read as quaternion states.*Pass state=",
+        ),
+        (lambda X: critical_points(np.where(X > 0.9, np.nan, X)), "trajectories must be finite"),
+        (lambda X: critical_point_errors(X, X[..., :6]), "y_pred must be"),
+        (lambda X: critical_point_errors(X[:2], X[:3]), "leading shapes broadcast"),
+    ],
+)
+def test_critical_points_refuse_a_wrong_or_ambiguous_layout(call, match):
+    _, X = _pick_states()
+    with pytest.raises(ValueError, match=match):
+        call(X)
+    # [x, y, z, qx, qy, qz, qw]: read as a rotation-vector state only when declared so
+    assert critical_points(X[..., :7], state="rotvec").position.shape == (5, 3, 3)

@@ -488,3 +488,31 @@ def test_trajectory_scorers_say_which_features_they_compare():
     assert scorer(model, states, frames) != neg_trajectory_rmse_scorer(model, states, frames)
     with pytest.raises(ValueError, match="features must be"):
         make_trajectory_scorer(trajectory_rmse, features=[0.5])
+
+
+def test_critical_points_of_quaternion_states_equal_those_of_poses_and_rotvec_states():
+    from sklearn_tpgmr.datasets import make_horticulture
+    from sklearn_tpgmr.manifold import geodesic_angle
+
+    recordings = make_horticulture(n_participants=1, random_state=1).recordings[0]
+    quaternion = SawyerTrajectoryAdapter(n_steps=120, state="quaternion")
+    states = quaternion.fit_transform(recordings)  # (3, 120, 8)
+    a = quaternion.critical_points(states)
+    b = quaternion.critical_points(quaternion.inverse_transform(states))
+    rotvec = SawyerTrajectoryAdapter(n_steps=120)
+    c = rotvec.critical_points(rotvec.fit_transform(recordings))
+    assert states.shape[-1] == 8 and np.all(a.found)
+    for other in (b, c):
+        np.testing.assert_allclose(other.position, a.position, atol=1e-9)
+        np.testing.assert_array_equal(other.index, a.index)
+        assert geodesic_angle(other.orientation, a.orientation).max() < 1e-7
+    # the orientation at the grab lies on the geodesic between the steps around it
+    rows = np.arange(3)
+    before = Rotation.from_quat(states[rows, a.index[:, 1] - 1, 3:7])
+    after = Rotation.from_quat(states[rows, a.index[:, 1], 3:7])
+    grab = Rotation.from_quat(a.orientation[:, 1])
+    np.testing.assert_allclose(
+        (before.inv() * grab).magnitude() + (grab.inv() * after).magnitude(),
+        (before.inv() * after).magnitude(),
+        atol=1e-9,
+    )

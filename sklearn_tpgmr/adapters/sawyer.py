@@ -545,24 +545,25 @@ class SawyerTrajectoryAdapter(
     def critical_points(self, trajectories):
         """Start, grab and place points at ``hand_threshold``.
 
-        See :func:`~sklearn_tpgmr.metrics.critical_points`.
+        See :func:`~sklearn_tpgmr.metrics.critical_points` (with this adapter's ``state``).
 
         Parameters
         ----------
-        trajectories : array-like of shape (..., n_steps, 7) or (..., n_steps, 9)
-            States or poses.
+        trajectories : array-like of shape (..., n_steps, 7 or 8) or (..., n_steps, 9)
+            States (8 columns with ``state="quaternion"``) or poses.
 
         Returns
         -------
         points : sklearn.utils.Bunch
-            ``position`` (..., 3, 3), ``index`` (..., 3), ``found`` (..., 3), ``names``.
+            ``position`` (..., 3, 3), ``orientation`` (..., 3, 4), ``index`` (..., 3),
+            ``found`` (..., 3), ``names``.
         """
         if self.hand is None:
             raise ValueError(
                 "critical_points needs the hand signal (grab and place are where it crosses "
                 "hand_threshold); this adapter reads recordings without a gripper (hand=None)."
             )
-        return critical_points(trajectories, threshold=self.hand_threshold)
+        return critical_points(trajectories, threshold=self.hand_threshold, state=self.state)
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
