@@ -2,7 +2,9 @@
 
 ``fit`` reads recordings (a folder, or files), the object poses of every recording (a CSV:
 ``recording,object,x,y,z[,qx,qy,qz,qw]``), fits a model behind the Sawyer adapter and writes it
-with :func:`sklearn_tpgmr.persistence.dump`. ``predict`` loads it with
+with :func:`sklearn_tpgmr.persistence.dump`; ``--state quaternion`` holds the orientation as a
+unit quaternion (the adapter's ``state="quaternion"``) and fits a pose model on it
+(``orientation=3``), which the objects' orientations turn. ``predict`` loads it with
 :func:`~sklearn_tpgmr.persistence.load`, reads new object poses (one situation per value of the
 ``recording`` column) and writes one replay CSV per situation, and a PNG preview, checked
 against the demonstrated workspace. Bad input ends both with one line ``error: ...`` and exit
@@ -132,6 +134,11 @@ def read_object_poses(path):
     return poses, objects
 
 
+def _oriented(poses):
+    """Whether the object poses include orientations (the quaternion columns)."""
+    return all(q is not None for objs in poses.values() for _, q in objs.values())
+
+
 def _frames(adapter, poses, names, objects):
     positions = np.array([[poses[n][o][0] for o in objects] for n in names])
     quats = [[poses[n][o][1] for o in objects] for n in names]
@@ -141,15 +148,28 @@ def _frames(adapter, poses, names, objects):
 
 
 # -- fit ----------------------------------------------------------------------------------------
+# The first quaternion column of the adapter's state="quaternion": [x, y, z, qx, qy, qz, qw, hand].
+_ORIENTATION = 3
+
+
 def _model(args):
     from . import MPGMM, TPGMR, AlphaTPGMR
 
+    # The pose model for quaternion states, the Euclidean one for rotation vectors.
+    orientation = _ORIENTATION if args.state == "quaternion" else None
     if args.method == "mpgmm":
+        if orientation is not None:
+            raise UsageError(
+                "--state quaternion needs a pose model: mPGMM is Euclidean only; use --method "
+                "tpgmr or alpha, or --state rotvec with mpgmm."
+            )
         return MPGMM(n_components=args.n_components, random_state=0)
     if args.method == "tpgmr":
-        return TPGMR(n_components=args.n_components, fusion=args.fusion)
+        return TPGMR(n_components=args.n_components, fusion=args.fusion, orientation=orientation)
     gamma = "auto" if args.gamma == "auto" else _float(args.gamma, "--gamma")
-    return AlphaTPGMR(n_components=args.n_components, fusion=args.fusion, gamma=gamma)
+    return AlphaTPGMR(
+        n_components=args.n_components, fusion=args.fusion, gamma=gamma, orientation=orientation
+    )
 
 
 def _adapter(args):
@@ -163,27 +183,35 @@ def _adapter(args):
         trim=args.trim,
         trim_speed=args.trim_speed,
         align=None if args.align == "none" else args.align,
+        state=args.state,
     )
 
 
 def _leave_one_out(model, recordings, frames, units):
-    """Leave-one-out error of the positions (and hand) of each recording, printed."""
+    """Leave-one-out errors of each recording, printed: the position RMSE and, for quaternion
+    states, the mean geodesic orientation error (never added to the positions)."""
     from sklearn.base import clone
 
-    from .metrics import trajectory_rmse
+    from .metrics import orientation_error, position_rmse
 
-    errors = []
+    quaternion = model.transformer.state == "quaternion"
+    errors, angles = [], []
     for k in range(len(recordings)):
         _say(f"[fit] leave-one-out {k + 1}/{len(recordings)} ...")
         keep = [j for j in range(len(recordings)) if j != k]
         fitted = clone(model).fit([recordings[j] for j in keep], frames[keep])
         truth = fitted.transformer_.transform([recordings[k]])
         predicted = fitted.predict_states(frames[[k]])
-        errors.append(trajectory_rmse(truth[..., :3], predicted[..., :3]))
-    print(
-        f"Leave-one-out position RMSE ({units}): mean {np.mean(errors):.3f}, per recording "
-        + ", ".join(f"{e:.3f}" for e in errors)
-    )
+        errors.append(position_rmse(truth, predicted))
+        if quaternion:
+            q = tuple(range(_ORIENTATION, _ORIENTATION + 4))
+            angles.append(orientation_error(truth, predicted, columns=q, degrees=True))
+    for name, values in ((f"position RMSE ({units})", errors), ("orientation error (°)", angles)):
+        if values:
+            print(
+                f"Leave-one-out {name}: mean {np.mean(values):.3f}, per recording "
+                + ", ".join(f"{e:.3f}" for e in values)
+            )
 
 
 def run_fit(args):
@@ -207,10 +235,17 @@ def run_fit(args):
     adapter = _adapter(args)
     recordings = [found[n] for n in names]
     frames = _frames(adapter, poses, names, objects)
+    oriented = _oriented(poses)
+    if args.state == "quaternion" and not oriented:
+        _say(
+            "[fit] note: --objects has no qx,qy,qz,qw columns: the frames do not turn the "
+            "orientation, which is learnt in the world frame"
+        )
     model = TransformedTrajectoryRegressor(regressor, adapter)
     _say(f"[fit] fitting {_METHODS[args.method]} (K = {args.n_components}) ...")
     model.fit(recordings, frames)
     model.frame_names_ = list(objects)  # predict's object poses are put in this order
+    model.frames_oriented_ = oriented  # predict then needs the new objects' orientations
     if args.loo:
         _leave_one_out(model, recordings, frames, args.units)
     tmp = out.with_name(f".{out.name}.tmp")
@@ -219,9 +254,10 @@ def run_fit(args):
         os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)
+    held = "quaternions" if args.state == "quaternion" else "rotation vectors"
     print(
         f"Model: {out}  ({_METHODS[args.method]}, {len(names)} recordings, frames "
-        f"{', '.join(objects)}, states in {args.units})"
+        f"{', '.join(objects)}, states in {args.units}, orientations as {held})"
     )
     _say(f"[fit] done in {time.perf_counter() - start:.1f} s")
     return 0
@@ -308,6 +344,12 @@ def run_predict(args):
     extra = [o for o in given if o not in objects]
     if extra:
         raise UsageError(f"--objects: the model knows no object {', '.join(extra)}.")
+    if getattr(model, "frames_oriented_", False) and not _oriented(poses):
+        # Identity frames would silently hold every object at the world's orientation.
+        raise UsageError(
+            f"--objects: {args.objects} has no qx,qy,qz,qw columns, but the model was fitted on "
+            "object orientations; give the new objects' orientations too."
+        )
     adapter = model.transformer_
     adapter.set_params(
         hand_output=args.hand_output,
@@ -396,6 +438,13 @@ def add_parsers(commands):
     fit.add_argument("--fusion", choices=["gmr", "product"], default="gmr", help="fusion order")
     fit.add_argument("--n-steps", type=_positive_int, default=200, help="steps per trajectory")
     fit.add_argument("--units", choices=sorted(_UNITS), default="cm", help="the states' unit")
+    fit.add_argument(
+        "--state",
+        choices=["rotvec", "quaternion"],
+        default="rotvec",
+        help="orientations as rotation vectors (the paper's state), or as unit quaternions "
+        "turned by the objects' orientations (a pose model; not with mpgmm)",
+    )
     fit.add_argument("--hand", default="hand", help="hand column, or none (no gripper)")
     fit.add_argument("--hand-topic", default=None, help="bags: the hand-signal topic")
     fit.add_argument("--trim", action="store_true", help="cut stationary starts and ends")

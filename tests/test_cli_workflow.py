@@ -193,7 +193,14 @@ def test_no_model_or_folder_left_when_a_run_fails(tmp_path, fitted, capsys):
 
 def test_help_shows_every_default():
     for command, defaults in {
-        "fit": ["default: alpha", "default: 5", "default: auto", "default: cm", "default: 200"],
+        "fit": [
+            "default: alpha",
+            "default: 5",
+            "default: auto",
+            "default: cm",
+            "default: 200",
+            "default: rotvec",
+        ],
         "predict": ["default: threshold", "default: None"],
     }.items():
         text = subprocess.run(
