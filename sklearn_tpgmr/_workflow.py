@@ -442,8 +442,7 @@ def add_parsers(commands):
         "--state",
         choices=["rotvec", "quaternion"],
         default="rotvec",
-        help="orientations as rotation vectors (the paper's state), or as unit quaternions "
-        "turned by the objects' orientations (a pose model; not with mpgmm)",
+        help="orientation as rotation vectors, or quaternions (a pose model)",
     )
     fit.add_argument("--hand", default="hand", help="hand column, or none (no gripper)")
     fit.add_argument("--hand-topic", default=None, help="bags: the hand-signal topic")
