@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 from scipy.special import logsumexp
 
-__all__ = ["fit_pose_gmm", "pose_gmr"]
+__all__ = ["fit_pose_gmm", "pose_gmr", "pose_product", "frechet"]
 
 _MIN_ITER = 5
 _LOG_2PI = np.log(2.0 * np.pi)
@@ -32,7 +32,7 @@ def _exp(mu, u):
     return mu * Rotation.from_rotvec(u)
 
 
-def _frechet(q, w, start, tol=1e-12, max_iter=20):
+def frechet(q, w, start, tol=1e-12, max_iter=20):
     """Weighted Fréchet mean of the rotations ``q``, Gauss–Newton from ``start``."""
     mu = start
     w = w / w.sum()
@@ -72,7 +72,7 @@ def fit_pose_gmm(data, quats, n_components=3, reg_covar=1e-4, tol=1e-5, max_iter
         idx = np.flatnonzero((t >= edges[k]) & (t < edges[k + 1]))
         priors[k] = idx.size
         means[k] = data[idx].mean(axis=0)
-        mus.append(_frechet(rot[idx], np.ones(idx.size), rot[idx[0]]))
+        mus.append(frechet(rot[idx], np.ones(idx.size), rot[idx[0]]))
         u = _tangent(data[idx], rot[idx], means[k], mus[k])
         covs[k] = u.T @ u / (idx.size - 1) + reg_covar * np.eye(D)
     priors /= priors.sum()
@@ -89,7 +89,7 @@ def fit_pose_gmm(data, quats, n_components=3, reg_covar=1e-4, tol=1e-5, max_iter
             nk = r.sum() + 10 * np.finfo(float).eps
             priors[k] = nk / N
             means[k] = r @ data / nk
-            mus[k] = _frechet(rot, r, mus[k])
+            mus[k] = frechet(rot, r, mus[k])
             u = _tangent(data, rot, means[k], mus[k])
             S = (r[:, None] * u).T @ u / nk
             covs[k] = 0.5 * (S + S.T) + reg_covar * np.eye(D)
@@ -131,7 +131,7 @@ def pose_gmr(model, times, reg_out=None):
         h = np.exp(log_h - logsumexp(log_h))
         mean_e = sum(h[k] * pts_e[k] for k in range(K))
         q = Rotation.concatenate(pts_q)
-        mean_q = _frechet(q, h, q[int(np.argmax(h))])
+        mean_q = frechet(q, h, q[int(np.argmax(h))])
         cov = np.zeros((De + 2, De + 2))
         for k in range(K):
             # Transport from the component's point to the mean: rotation exp(-w / 2), w the
@@ -148,3 +148,46 @@ def pose_gmr(model, times, reg_out=None):
         out_q.append(mean_q.as_quat())
         out_cov.append(cov)
     return np.array(out_e), np.array(out_q), np.array(out_cov)
+
+
+def _product_system(means_e, rots, lam_p, mu_e, mu):
+    """Transported precision and gradient of one cell's product at the estimate ``mu_e, mu``."""
+    a = means_e.shape[1]
+    lam, eta = np.zeros((a + 3, a + 3)), np.zeros(a + 3)
+    for p in range(len(lam_p)):
+        u = np.concatenate([means_e[p] - mu_e, _log(mu, rots[p])])
+        transport = np.eye(a + 3)
+        transport[a:, a:] = Rotation.from_rotvec(-0.5 * _log(rots[p], mu)).as_matrix()
+        lam += transport @ lam_p[p] @ transport.T
+        eta += transport @ lam_p[p] @ u
+    return lam, eta
+
+
+def pose_product(means_e, quats, precisions, weights=None, tol=1e-12, max_iter=50):
+    """Products of Gaussians on ``R^a × S^3``, one cell at a time: ``(N, a)``, ``(N, 4)``, cov.
+
+    ``means_e`` ``(N, P, a)``, ``quats`` ``(N, P, 4)``, ``precisions`` ``(N, P, a + 3, a + 3)``
+    (each in the tangent space at its factor's mean), ``weights`` ``(N, P)`` scaling them.
+    Gauss-Newton in the tangent space at the running estimate (Zeestraten et al.): each factor's
+    precision parallel-transported there from its mean (along the geodesic from ``m`` to ``μ``,
+    the body-frame rotation ``exp(-Log_m(μ) / 2)``), steps until the largest is below ``tol``,
+    from the factor with the most precise (weighted) orientation. The covariance is the inverse
+    of the transported precision at the result.
+    """
+    N, P, a = means_e.shape
+    out_e, out_q, out_cov = np.empty((N, a)), np.empty((N, 4)), np.empty((N, a + 3, a + 3))
+    for n in range(N):
+        w = np.ones(P) if weights is None else weights[n]
+        rots = Rotation.from_quat(quats[n])
+        lam_p = [w[p] * precisions[n, p] for p in range(P)]
+        start = int(np.argmax([np.linalg.det(lam[a:, a:]) for lam in lam_p]))
+        mu_e, mu = means_e[n, start].copy(), rots[start]
+        for _ in range(max_iter):
+            lam, eta = _product_system(means_e[n], rots, lam_p, mu_e, mu)
+            step = np.linalg.solve(lam, eta)
+            mu_e, mu = mu_e + step[:a], _exp(mu, step[a:])
+            if np.abs(step).max() <= tol:
+                break
+        lam = _product_system(means_e[n], rots, lam_p, mu_e, mu)[0]
+        out_e[n], out_q[n], out_cov[n] = mu_e, mu.as_quat(), np.linalg.inv(lam)
+    return out_e, out_q, out_cov

@@ -23,10 +23,14 @@ import numpy as np
 from . import _gaussian as G
 from .manifold import (
     FRECHET_TOL,
-    _rotation_matrix,
+    _exp_soa,
+    _frechet_mean_soa,
+    _half_matrix_soa,
+    _qmul_soa,
+    _relative_soa,
+    _rotate_half_soa,
+    _rotvec_soa,
     continuous_sign,
-    exp_map,
-    frechet_mean,
     log_map,
     quat_multiply,
     transport_matrix,
@@ -34,6 +38,8 @@ from .manifold import (
 
 _LOG_2PI = np.log(2.0 * np.pi)
 _MAX_ITER = 20
+# Steps (radians) above which the product's Newton matrix is rebuilt at the next iterate.
+_REBUILD = 1e-3
 
 
 def _rotate_block(M, R):
@@ -44,6 +50,13 @@ def _rotate_block(M, R):
     out[..., -3:, :-3] = R @ M[..., -3:, :-3]
     out[..., -3:, -3:] = R @ M[..., -3:, -3:] @ np.swapaxes(R, -1, -2)
     return out
+
+
+def _soa(x, lead, tail=()):
+    """``x`` broadcast to ``lead + tail`` as a contiguous ``tail + (P, N)`` array: the entries
+    first, then the factors (``lead[-1]``), then the flattened batch (``_gaussian.py``'s layout)."""
+    x = np.broadcast_to(x, lead + tail).reshape((-1, lead[-1]) + tail)
+    return np.ascontiguousarray(np.moveaxis(x, (0, 1), (-1, -2)))
 
 
 def manifold_product(mean_e, mean_q, prec, weights=None, *, return_cov=True):
@@ -70,46 +83,89 @@ def manifold_product(mean_e, mean_q, prec, weights=None, *, return_cov=True):
     lead = np.broadcast_shapes(mean_e.shape[:-1], mean_q.shape[:-1], prec.shape[:-2])
     if weights is not None:
         lead = np.broadcast_shapes(lead, np.shape(weights))
-    w = np.ones(lead) if weights is None else np.broadcast_to(weights, lead)
+    L = _soa(prec, lead, (a + 3, a + 3))
+    if weights is not None:
+        L *= _soa(weights, lead)
+    mu_e, mu_q, cov = product_soa(_soa(mean_e, lead, (a,)), _soa(mean_q, lead, (4,)), L, return_cov)
+    batch = lead[:-1]
+    mu_e = np.moveaxis(mu_e, 0, -1).reshape(batch + (a,))
+    mu_q = np.moveaxis(mu_q, 0, -1).reshape(batch + (4,))
+    if cov is not None:
+        cov = np.moveaxis(cov, (0, 1), (-2, -1)).reshape(batch + (a + 3, a + 3))
+    return mu_e, mu_q, cov
+
+
+def product_soa(me, mq, L, return_cov=True):
+    """:func:`manifold_product` on entries-first arrays: means ``(a, P, N)``, ``(4, P, N)`` and
+    weighted precisions ``(D, D, P, N)``; returns ``(a, N)``, ``(4, N)`` and ``(D, D, N)``.
+
+    The Euclidean block enters the fixed point of Gauss-Newton linearly (its transport is the
+    identity), so it is eliminated exactly: at every orientation estimate the Euclidean mean is
+    ``μ_e = μ⁰ + Σ_q G_q u_q`` (``μ⁰`` the Euclidean product, ``G_q = Λ_ee⁻¹ Λ^q_eo``, ``u_q``
+    the tangent vector from the estimate to factor ``q``'s orientation), and the orientation
+    iterates on the Schur complement ``S = Σ_pq R_p B_pq R_qᵀ`` of the transported precision.
+    The fixed point is the full iteration's; ``S`` is rebuilt while steps are large and kept
+    once they are small (it only sets the rate).
+    """
+    a, P = me.shape[0], me.shape[1]
+    L_ee, L_eo, L_oe, L_oo = L[:a, :a], L[:a, a:], L[a:, :a], L[a:, a:]
+    F = G.ldl_soa(L_ee.sum(axis=2), "product precision")
+    mu0 = G.ldl_solve_soa(F, (L_ee * me[None]).sum(axis=(1, 2)))  # the Euclidean product
+    Gq = G.ldl_solve_soa(F, L_eo)  # (a, 3, P, N)
+    avec = (L_oe * (me - mu0[:, None])[None]).sum(axis=1)  # (3, P, N)
+    B = -(L_oe[:, :, None, :, None] * Gq[None, :, :, None]).sum(axis=1)  # (3, 3, P, P, N)
+    for p in range(P):
+        B[:, :, p, p] += L_oo[:, :, p]
     # Start at the factor with the most precise orientation (weighted): the product is near it,
     # and from a factor far from the answer (up to half a turn) Gauss-Newton can stall elsewhere.
-    with np.errstate(divide="ignore"):
-        sharp = 3.0 * np.log(w) + np.linalg.slogdet(prec[..., -3:, -3:])[1]
-    start = np.argmax(sharp, axis=-1)[..., None, None]
-    mean_e = np.broadcast_to(mean_e, lead + (a,))
-    mean_q = np.broadcast_to(mean_q, lead + (4,))
-    mu_e = np.take_along_axis(mean_e, start, axis=-2)[..., 0, :]
-    mu_q = np.take_along_axis(mean_q, start, axis=-2)[..., 0, :]
-    wP = prec * w[..., None, None]  # weighted precisions (..., P, D, D)
-    lam = np.empty(lead[:-1] + (a + 3, a + 3))
-    lam[..., :a, :a] = wP[..., :a, :a].sum(axis=-3)  # the Euclidean block moves with no one
-    P_eo, P_oo = wP[..., :a, a:], wP[..., a:, a:]
-    scale = max(1.0, float(np.abs(mean_e).max(initial=0.0)))
+    start = np.argmax(_det3_soa(L_oo), axis=0)[None, None]
+    mu = np.take_along_axis(mq, start, axis=1)[:, 0]
+    rebuild = True
     for _ in range(_MAX_ITER):
-        u = np.concatenate([mean_e - mu_e[..., None, :], log_map(mu_q[..., None, :], mean_q)], -1)
-        # Transport from each factor's mean to the estimate: Γ = diag(I, R), R = exp(u_ω / 2)
-        # (manifold.py), which leaves u_ω itself unchanged, so Γ Λ Γᵀ u = Γ (Λ u).
-        R = _rotation_matrix(0.5 * u[..., a:])
-        v = np.einsum("...pij,...pj->...pi", wP, u)
-        eta = np.concatenate(
-            [v[..., :a].sum(axis=-2), np.einsum("...pij,...pj->...i", R, v[..., a:])], -1
-        )
-        lam[..., :a, a:] = np.einsum("...pik,...pjk->...ij", P_eo, R)
-        lam[..., a:, :a] = np.swapaxes(lam[..., :a, a:], -1, -2)
-        lam[..., a:, a:] = np.einsum("...pik,...pjk->...ij", R @ P_oo, R)
-        # Unrolled LDLᵀ on the entries (_gaussian.py): no per-matrix LAPACK call.
-        factors = G.ldl_soa(np.moveaxis(lam, (-2, -1), (0, 1)), "product precision")
-        step = np.moveaxis(G.ldl_solve_soa(factors, np.moveaxis(eta, -1, 0)), 0, -1)
-        mu_e = mu_e + step[..., :a]
-        mu_q = exp_map(mu_q, step[..., a:])
-        if not (
-            np.abs(step[..., a:]).max(initial=0.0) > FRECHET_TOL
-            or np.abs(step[..., :a]).max(initial=0.0) > FRECHET_TOL * scale
-        ):
+        r = _relative_soa(mu[:, None], mq)  # (4, P, N), w >= 0
+        u = _rotvec_soa(r)[0]
+        v = avec + (B * u[None, :, None]).sum(axis=(1, 3))
+        eta = _rotate_half_soa(r, v).sum(axis=1)
+        if rebuild:
+            S = _schur(B, _half_matrix_soa(r))
+            SF = G.ldl_soa(S, "product precision")
+        step = G.ldl_solve_soa(SF, eta)
+        mu = _qmul_soa(mu, _exp_soa(step))
+        largest = np.abs(step).max(initial=0.0)
+        if not largest > FRECHET_TOL:
             break
-    lam = G.symmetrize(lam)
-    cov = G.inv_spd(lam, "product precision") if return_cov else None
-    return mu_e, mu_q, cov
+        rebuild = largest > _REBUILD
+    r = _relative_soa(mu[:, None], mq)
+    u = _rotvec_soa(r)[0]
+    mu_e = mu0 + (Gq * u[None]).sum(axis=(1, 2))
+    if not return_cov:
+        return mu_e, mu, None
+    # Block inverse of the transported precision through its Schur complement.
+    R = _half_matrix_soa(r)
+    cov_oo = G.ldl_inv_soa(G.ldl_soa(_schur(B, R), "product precision"))
+    H = (Gq[:, None] * R[None]).sum(axis=(2, 3))  # Λ_ee⁻¹ Λ_eo, (a, 3, N)
+    cov_eo = -(H[:, :, None] * cov_oo[None]).sum(axis=1)
+    cov = np.empty((a + 3, a + 3) + mu0.shape[1:])
+    cov[:a, :a] = G.ldl_inv_soa(F) - (cov_eo[:, None] * H[None]).sum(axis=2)
+    cov[:a, a:] = cov_eo
+    cov[a:, :a] = np.swapaxes(cov_eo, 0, 1)
+    cov[a:, a:] = cov_oo
+    return mu_e, mu, 0.5 * (cov + np.swapaxes(cov, 0, 1))
+
+
+def _schur(B, R):
+    """``Σ_pq R_p B_pq R_qᵀ`` for ``B`` ``(3, 3, P, P, N)`` and ``R`` ``(3, 3, P, N)``."""
+    RB = (R[:, :, None, :, None] * B[None]).sum(axis=1)  # (3, 3, P, P, N)
+    return (RB[:, None] * R[None, :, :, None]).sum(axis=(2, 3, 4))
+
+
+def _det3_soa(M):
+    """Determinants of 3 x 3 matrices stored entry by entry ``(3, 3, ...)``."""
+    return (
+        M[0, 0] * (M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1])
+        - M[0, 1] * (M[1, 0] * M[2, 2] - M[1, 2] * M[2, 0])
+        + M[0, 2] * (M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0])
+    )
 
 
 def manifold_gmr(log_weights, mean_e, mean_q, cov, times, return_cov=True):
@@ -135,18 +191,33 @@ def manifold_gmr(log_weights, mean_e, mean_q, cov, times, return_cov=True):
     e = mean_e.shape[-1] - 1
     s_tt = cov[..., 0, 0]  # (..., S, K)
     gain = cov[..., 1:, 0] / s_tt[..., None]  # (..., S, K, D - 1)
-    dt = times[:, None] - mean_e[..., 0]  # (..., T, K)
-    log_h = log_weights - 0.5 * (_LOG_2PI + np.log(s_tt) + dt * dt / s_tt)
-    log_h -= log_h.max(axis=-1, keepdims=True)
-    h = np.exp(log_h)
-    h /= h.sum(axis=-1, keepdims=True)
-    delta = gain * dt[..., None]  # (..., T, K, D - 1) in each component's tangent space
-    point_e = mean_e[..., 1:] + delta[..., :e]
-    point_q = exp_map(mean_q, delta[..., e:])
-    out_e = np.einsum("...k,...ki->...i", h, point_e)
-    out_q = frechet_mean(point_q, h, axis=-1)
+    # Components first, time last: (K, ..., T) for what varies with time, (K, ..., S) for what
+    # does not (S is 1 or T); the sums over components are sums over the leading axis.
+    first = np.moveaxis
+    dt = times - first(mean_e[..., 0], -1, 0)
+    s_tt_k = first(s_tt, -1, 0)
+    log_h = np.reshape(log_weights, (-1,) + (1,) * (dt.ndim - 1)) - 0.5 * (
+        _LOG_2PI + np.log(s_tt_k) + dt * dt / s_tt_k
+    )
+    h = np.exp(log_h - log_h.max(axis=0))
+    h /= h.sum(axis=0)
+    g = first(gain, (-1, -2), (0, 1))  # (D - 1, K, ..., S)
+    hdt = h * dt
+    out_e = (h * first(mean_e[..., 1:], (-1, -2), (0, 1))).sum(axis=1) + (hdt * g[:e]).sum(1)
+    # Each component's conditional orientation μ_k ⊗ exp(g_k dt) runs along a great circle of
+    # S^3: cos(φ) μ_k + sin(φ) ν_k, φ = |g_k| dt / 2, ν_k = μ_k ⊗ (g_k / |g_k|, 0).
+    norm = np.sqrt(g[e] * g[e] + g[e + 1] * g[e + 1] + g[e + 2] * g[e + 2])  # (K, ..., S)
+    mu_k = first(mean_q, (-1, -2), (0, 1))  # (4, K, ..., S)
+    axis = np.concatenate([g[e:] / np.maximum(norm, 1e-300), np.zeros((1,) + norm.shape)])
+    nu = _qmul_soa(mu_k, axis)
+    phi = 0.5 * norm * dt
+    points = np.cos(phi) * mu_k + np.sin(phi) * nu  # (4, K, ..., T)
+    out_q = _frechet_mean_soa(points, h)
+    out_e, out_q = first(out_e, 0, -1), first(out_q, 0, -1)
     if not return_cov:
         return out_e, out_q, None
+    h, point_q = first(h, 0, -1), first(points, (0, 1), (-1, -2))  # (..., T, K), (..., T, K, 4)
+    point_e = mean_e[..., 1:] + gain[..., :e] * first(dt, 0, -1)[..., None]
     within = cov[..., 1:, 1:] - gain[..., :, None] * cov[..., 0, 1:][..., None, :]
     within = _rotate_block(within, transport_matrix(point_q, out_q[..., None, :]))
     dev = np.concatenate([point_e - out_e[..., None, :], log_map(out_q[..., None, :], point_q)], -1)

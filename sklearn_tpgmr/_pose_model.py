@@ -149,9 +149,11 @@ class PoseKernel:
         return to_user(self.layout, *self.base.fuse(state, moved, weights, return_cov))
 
     def doubles_per_query(self, K, P, D, T, per_step, moving):
-        """Doubles of the temporaries of one query (sizes the chunks of ``predict``)."""
-        # About 16 (K, T) arrays of a tangent-space matrix's size during GMR on the manifold.
-        return K * T * (D * D // 2 + 16) + P * K * D * D
+        """A quarter of ``predict``'s chunk budget per query: the entry-by-entry algebra of
+        :mod:`~sklearn_tpgmr._pose_fusion` runs fastest on entry arrays of about 32k elements
+        (measured: chunks of ~32 queries of 200 steps for ``"product"``, ~16 for ``"gmr"``)."""
+        points = K if self.base is POSE_FUSIONS["product"] else 5 * P
+        return 4 * T * points
 
 
 def pose_kernel(fusion, estimator):
