@@ -13,7 +13,9 @@ trajectories of that trajectory's figure, or with ``per_trajectory=True`` the fi
   :func:`critical_point_errors` (distances and geodesic angles between two sets of them).
 - Poses (positions and unit quaternions, see ``orientation`` of the estimators): the geodesic
   :func:`orientation_error` (radians or degrees) and the :func:`position_rmse` of the position
-  columns alone, so that metres are never added to radians.
+  columns alone, so that metres are never added to radians. The figures above take the same
+  ``orientation`` parameter as the estimators: their distances then leave the quaternion columns
+  out, and the constraint boxes bound the local orientations by a geodesic angle.
 """
 
 import numbers
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._critical_points import critical_point_errors, critical_points
+from ._docstrings import fill_doc
 from ._validation import _as_float_array, check_frames
 from .frames import to_local
 
@@ -58,13 +61,27 @@ def _check_pair(y_true, y_pred):
     return y_true, y_pred
 
 
-def _step_errors(y_true, y_pred):
+def _pose_split(y, orientation, name):
+    """The Euclidean columns of trajectories and their unit quaternions (None without
+    ``orientation``), the layout and the quaternions checked, errors naming the argument."""
+    if orientation is None:
+        return y, None
+    from ._pose_em import check_pose_layout, check_unit_quaternions  # _pose_em imports metrics
+
+    layout = check_pose_layout(orientation, y.shape[-1])
+    return y[..., layout.eucl], check_unit_quaternions(y[..., layout.quat], name)
+
+
+def _step_errors(y_true, y_pred, orientation=None):
     """Euclidean error of every step, ``(n_trajectories, n_steps)``."""
     y_true, y_pred = _check_pair(y_true, y_pred)
+    y_true = _pose_split(y_true, orientation, "y_true")[0]
+    y_pred = _pose_split(y_pred, orientation, "y_pred")[0]
     return np.linalg.norm(y_true - y_pred, axis=-1)
 
 
-def trajectory_rmse(y_true, y_pred, *, per_trajectory=False):
+@fill_doc
+def trajectory_rmse(y_true, y_pred, *, per_trajectory=False, orientation=None):
     """Root mean squared Euclidean error over steps, averaged over trajectories.
 
     ``sqrt(mean_n ||y_true[m, n] - y_pred[m, n]||^2)`` for each trajectory ``m``.
@@ -74,6 +91,7 @@ def trajectory_rmse(y_true, y_pred, *, per_trajectory=False):
     y_true, y_pred : array-like of shape (n_trajectories, n_steps, n_features)
     per_trajectory : bool, default=False
         Return one figure per trajectory instead of their mean.
+    {metric_orientation}
 
     Returns
     -------
@@ -87,11 +105,12 @@ def trajectory_rmse(y_true, y_pred, *, per_trajectory=False):
     >>> trajectory_rmse(y, y + [[[3.0, 4.0], [0.0, 0.0]]])
     3.5355...
     """
-    err = np.sqrt(np.mean(_step_errors(y_true, y_pred) ** 2, axis=1))
+    err = np.sqrt(np.mean(_step_errors(y_true, y_pred, orientation) ** 2, axis=1))
     return err if per_trajectory else float(np.mean(err))
 
 
-def mean_euclidean_error(y_true, y_pred, *, per_trajectory=False):
+@fill_doc
+def mean_euclidean_error(y_true, y_pred, *, per_trajectory=False, orientation=None):
     """Mean over steps of the Euclidean error, averaged over trajectories.
 
     This is the figure the paper's Table I prints under the caption "RMSE" (see the user guide's
@@ -102,6 +121,7 @@ def mean_euclidean_error(y_true, y_pred, *, per_trajectory=False):
     y_true, y_pred : array-like of shape (n_trajectories, n_steps, n_features)
     per_trajectory : bool, default=False
         Return one figure per trajectory instead of their mean.
+    {metric_orientation}
 
     Returns
     -------
@@ -115,7 +135,7 @@ def mean_euclidean_error(y_true, y_pred, *, per_trajectory=False):
     >>> mean_euclidean_error(y, y + [[[3.0, 4.0], [0.0, 0.0]]])
     2.5
     """
-    err = np.mean(_step_errors(y_true, y_pred), axis=1)
+    err = np.mean(_step_errors(y_true, y_pred, orientation), axis=1)
     return err if per_trajectory else float(np.mean(err))
 
 
@@ -135,7 +155,8 @@ def _check_trajectories(y, name, *, min_steps=1):
     return y
 
 
-def end_point_error(y_true, y_pred, *, per_trajectory=False):
+@fill_doc
+def end_point_error(y_true, y_pred, *, per_trajectory=False, orientation=None):
     """Euclidean distance of a trajectory's first and last points from where they should be.
 
     The paper's "task error" (Table II): how far a generated trajectory starts from its intended
@@ -151,6 +172,7 @@ def end_point_error(y_true, y_pred, *, per_trajectory=False):
         Generated trajectories.
     per_trajectory : bool, default=False
         Return the start and end errors of every trajectory instead of their overall mean.
+    {metric_orientation}
 
     Returns
     -------
@@ -181,11 +203,14 @@ def end_point_error(y_true, y_pred, *, per_trajectory=False):
             f"shapes {y_true.shape} and {y_pred.shape}."
         )
     ends = [0, -1]
-    err = np.linalg.norm(y_pred[:, ends] - y_true[:, ends], axis=-1)
+    y_true = _pose_split(y_true[:, ends], orientation, "y_true")[0]
+    y_pred = _pose_split(y_pred[:, ends], orientation, "y_pred")[0]
+    err = np.linalg.norm(y_pred - y_true, axis=-1)
     return err if per_trajectory else float(err.mean())
 
 
-def path_length(y, *, per_trajectory=False):
+@fill_doc
+def path_length(y, *, per_trajectory=False, orientation=None):
     """Length of the polyline through a trajectory's points.
 
     Parameters
@@ -194,6 +219,7 @@ def path_length(y, *, per_trajectory=False):
         Trajectories.
     per_trajectory : bool, default=False
         Return every trajectory's length instead of their mean.
+    {metric_orientation}
 
     Returns
     -------
@@ -206,7 +232,7 @@ def path_length(y, *, per_trajectory=False):
     >>> path_length([[[0.0, 0.0], [3.0, 4.0], [3.0, 5.0]]])
     6.0
     """
-    y = _check_trajectories(y, "y")
+    y = _pose_split(_check_trajectories(y, "y"), orientation, "y")[0]
     length = np.linalg.norm(np.diff(y, axis=1), axis=-1).sum(axis=1)
     return length if per_trajectory else float(length.mean())
 
@@ -220,14 +246,22 @@ class ConstraintBoxes:
 
     Parameters
     ----------
-    lower, upper : ndarray of shape (2, n_features)
+    lower, upper : ndarray of shape (2, n_features) or (2, n_features - 4)
         Corners of the start box (row 0) and the end box (row 1), in local coordinates of the
-        frames ``frame_indices``.
+        frames ``frame_indices``; of pose trajectories, over the columns other than the
+        quaternion's.
     frame_indices : tuple of int
         The frames the start and end boxes live in.
     n_points : int
         How many points each box should hold: the number of first / last demonstration points it
         was made from.
+    orientation : tuple of 4 int or None, default=None
+        The quaternion columns of pose trajectories (``None``: every column is Euclidean).
+    orientation_center : ndarray of shape (2, 4) or None, default=None
+        With ``orientation``: the Fréchet mean of the local orientations each box was made from.
+    max_angle : ndarray of shape (2,) or None, default=None
+        With ``orientation``: how far (geodesic angle, radians) a local orientation may be from
+        ``orientation_center`` to count as inside the box.
 
     Examples
     --------
@@ -250,6 +284,9 @@ class ConstraintBoxes:
     upper: np.ndarray
     frame_indices: tuple
     n_points: int
+    orientation: tuple = None
+    orientation_center: np.ndarray = None
+    max_angle: np.ndarray = None
 
 
 def _check_frame_indices(frame_indices, n_frames):
@@ -283,7 +320,25 @@ def _check_trajectory_frames(y, frames, y_name):
     return check_frames(frames, n_features=d)
 
 
-def constraint_boxes(X, frames, *, n_points=10, frame_indices=(0, -1), margin=0.0):
+def _local(y, frames, orientation, name):
+    """Local Euclidean coordinates ``(n, T, P, e)`` of trajectories in validated full frames, and
+    (with ``orientation``) their local orientations ``q_j⁻¹ ⊗ q`` ``(n, T, P, 4)``, else None."""
+    if orientation is None:
+        return to_local(y, frames), None
+    from ._pose_em import check_pose_layout, pose_frames
+    from .manifold import quat_inverse, quat_multiply
+
+    layout = check_pose_layout(orientation, y.shape[-1])
+    e, q = _pose_split(y, orientation, name)
+    frames_e, q_frames = pose_frames(frames, layout)
+    if q_frames.ndim == 3:  # static frames (n, P, 4)
+        q_frames = q_frames[:, None]
+    return to_local(e, frames_e), quat_multiply(quat_inverse(q_frames), q[:, :, None])
+
+
+def constraint_boxes(
+    X, frames, *, n_points=10, frame_indices=(0, -1), margin=0.0, orientation=None, angle_margin=0.0
+):
     """Boxes that hold the first and last points of every demonstration, in local coordinates.
 
     The paper's constraint test (section V-B): the start box is the smallest axis-aligned box,
@@ -291,6 +346,11 @@ def constraint_boxes(X, frames, *, n_points=10, frame_indices=(0, -1), margin=0.
     demonstration; the end box the same for the last points, in the goal frame's coordinates.
     A generated trajectory that leaves and enters the way the demonstrations do puts
     ``n_points`` points in each.
+
+    Of pose trajectories (``orientation``), the boxes are over the local positions (and extra
+    features), and bound the local orientations (``q_j⁻¹ ⊗ q``, turned by the frame's rotation)
+    by a geodesic angle: the largest angle of those points' local orientations from their
+    Fréchet mean. Metres and radians are never mixed, and ``q`` and ``-q`` count alike.
 
     Parameters
     ----------
@@ -304,6 +364,12 @@ def constraint_boxes(X, frames, *, n_points=10, frame_indices=(0, -1), margin=0.
         The start frame and the goal frame.
     margin : float, default=0.0
         Grows each box by this much on every side, in local units (the paper's boxes are tight).
+    orientation : int, sequence of 4 int or None, default=None
+        The quaternion columns of pose trajectories, as the estimators' ``orientation``; the
+        frames are then ``(n_features + 1)``-square with the identity's rows and columns for
+        the quaternion (:func:`~sklearn_tpgmr.frames.from_pose` with ``n_extra_dims``).
+    angle_margin : float, default=0.0
+        With ``orientation``: grows each box's largest angle by this much (radians).
 
     Returns
     -------
@@ -328,15 +394,31 @@ def constraint_boxes(X, frames, *, n_points=10, frame_indices=(0, -1), margin=0.
         raise ValueError(
             f"n_points must be between 1 and the {X.shape[1]} steps of X; found {n_points}."
         )
-    if isinstance(margin, bool) or not isinstance(margin, numbers.Real) or not 0 <= margin < np.inf:
-        raise ValueError(f"margin must be a finite float >= 0; found {margin!r}.")
+    for name, value in (("margin", margin), ("angle_margin", angle_margin)):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, numbers.Real)
+            or not 0 <= value < np.inf
+        ):
+            raise ValueError(f"{name} must be a finite float >= 0; found {value!r}.")
     start, goal = _check_frame_indices(frame_indices, frames.shape[-3])
-    local = to_local(X, frames)  # (n_demos, n_steps, n_frames, d)
-    heads = local[:, :n_points, start].reshape(-1, X.shape[2])
-    tails = local[:, -n_points:, goal].reshape(-1, X.shape[2])
+    local, local_q = _local(X, frames, orientation, "X")  # (n_demos, n_steps, n_frames, e)
+    heads = local[:, :n_points, start].reshape(-1, local.shape[-1])
+    tails = local[:, -n_points:, goal].reshape(-1, local.shape[-1])
     lower = np.stack([heads.min(axis=0), tails.min(axis=0)]) - margin
     upper = np.stack([heads.max(axis=0), tails.max(axis=0)]) + margin
-    return ConstraintBoxes(lower, upper, (start, goal), int(n_points))
+    if local_q is None:
+        return ConstraintBoxes(lower, upper, (start, goal), int(n_points))
+    from ._pose_em import check_pose_layout
+    from .manifold import canonical_sign, frechet_mean, geodesic_angle
+
+    ends = np.stack(
+        [local_q[:, :n_points, start].reshape(-1, 4), local_q[:, -n_points:, goal].reshape(-1, 4)]
+    )  # (2, n_demos * n_points, 4)
+    center = canonical_sign(frechet_mean(ends, axis=1))
+    max_angle = geodesic_angle(center[:, None], ends).max(axis=1) + angle_margin
+    quat = tuple(int(c) for c in check_pose_layout(orientation, X.shape[-1]).quat)
+    return ConstraintBoxes(lower, upper, (start, goal), int(n_points), quat, center, max_angle)
 
 
 def constraint_error(boxes, y_pred, frames, *, per_box=False, per_trajectory=False):
@@ -345,7 +427,9 @@ def constraint_error(boxes, y_pred, frames, *, per_box=False, per_trajectory=Fal
     Every point of a generated trajectory is seen in the start frame and the goal frame given by
     ``frames``; the error of a box is ``|count - boxes.n_points|``, the count being the points
     inside the box (faces included, up to round-off). Too many points (lingering) are penalised
-    as well as too few (missing the box). The paper's Table II sums the two boxes.
+    as well as too few (missing the box). The paper's Table II sums the two boxes. Boxes of pose
+    trajectories (``constraint_boxes(..., orientation=...)``) also need the local orientation
+    within the box's angle.
 
     Parameters
     ----------
@@ -388,9 +472,11 @@ def constraint_error(boxes, y_pred, frames, *, per_box=False, per_trajectory=Fal
             f"{type(boxes).__name__}."
         )
     y_pred = _check_trajectories(y_pred, "y_pred")
-    if y_pred.shape[2] != boxes.lower.shape[1]:
+    n_features = boxes.lower.shape[1] + (0 if boxes.orientation is None else 4)
+    if y_pred.shape[2] != n_features:
+        quat = "" if boxes.orientation is None else f" (with the quaternion {boxes.orientation})"
         raise ValueError(
-            f"y_pred has {y_pred.shape[2]} features but the boxes have {boxes.lower.shape[1]}."
+            f"y_pred has {y_pred.shape[2]} features but the boxes have {n_features}{quat}."
         )
     frames = _check_trajectory_frames(y_pred, frames, "y_pred")
     if max(boxes.frame_indices) >= frames.shape[-3]:
@@ -398,11 +484,18 @@ def constraint_error(boxes, y_pred, frames, *, per_box=False, per_trajectory=Fal
             f"the boxes live in frames {boxes.frame_indices} but frames has only "
             f"{frames.shape[-3]} frames."
         )
-    local = to_local(y_pred, frames)[:, :, list(boxes.frame_indices)]  # (n, T, 2, d)
+    which = list(boxes.frame_indices)
+    local, local_q = _local(y_pred, frames, boxes.orientation, "y_pred")
+    local = local[:, :, which]  # (n, T, 2, e)
     # The demonstration points that define a tight box lie on its faces: a round-off slack keeps
     # them inside after the frames' rigid motion.
     slack = _BOX_SLACK * (1.0 + np.maximum(np.abs(boxes.lower), np.abs(boxes.upper)))
     inside = np.all((local >= boxes.lower - slack) & (local <= boxes.upper + slack), axis=-1)
+    if local_q is not None:
+        from .manifold import geodesic_angle
+
+        angle = geodesic_angle(boxes.orientation_center, local_q[:, :, which])  # (n, T, 2)
+        inside &= angle <= boxes.max_angle + _BOX_SLACK * (1.0 + boxes.max_angle)
     err = np.abs(inside.sum(axis=1) - boxes.n_points)  # (n, 2)
     if not per_box:
         err = err.sum(axis=-1)

@@ -304,3 +304,115 @@ def test_critical_points_refuse_a_wrong_or_ambiguous_layout(call, match):
         call(X)
     # [x, y, z, qx, qy, qz, qw]: read as a rotation-vector state only when declared so
     assert critical_points(X[..., :7], state="rotvec").position.shape == (5, 3, 3)
+
+
+# -- the Euclidean figures and the constraint boxes of pose trajectories -------------------------
+def _flip_signs(X, columns=slice(3, 7)):
+    flipped = X.copy()
+    flipped[..., columns] *= np.where(rng.random(X.shape[:-1]) < 0.5, -1.0, 1.0)[..., None]
+    return flipped
+
+
+def test_euclidean_figures_of_poses_leave_the_quaternion_out():
+    pick = make_pick(n_demos=4, n_steps=40, random_state=1)
+    X = pick.X
+    Y = _flip_signs(make_pick(n_demos=4, n_steps=40, random_state=2).X)
+    keep = [0, 1, 2, 7]  # positions and hand, written out
+    step = np.sqrt(((X[..., keep] - Y[..., keep]) ** 2).sum(-1))
+    np.testing.assert_allclose(
+        trajectory_rmse(X, Y, orientation=3, per_trajectory=True), np.sqrt((step**2).mean(1))
+    )
+    np.testing.assert_allclose(
+        mean_euclidean_error(X, Y, orientation=[3, 4, 5, 6], per_trajectory=True), step.mean(1)
+    )
+    np.testing.assert_allclose(
+        end_point_error(X, Y, orientation=3, per_trajectory=True), step[:, [0, -1]]
+    )
+    np.testing.assert_allclose(
+        path_length(Y, orientation=3, per_trajectory=True),
+        np.sqrt((np.diff(Y[..., keep], axis=1) ** 2).sum(-1)).sum(1),
+    )
+    # Without orientation the quaternion's components (and their signs) enter the distance.
+    assert trajectory_rmse(X, _flip_signs(X)) > 0.1
+    assert trajectory_rmse(X, _flip_signs(X), orientation=3) == 0.0
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda X: trajectory_rmse(X, X, orientation=5), "orientation must name four consecutive"),
+        (lambda X: path_length(X, orientation=1.5), "orientation must be None, an int"),
+        (lambda X: mean_euclidean_error(2 * X, X, orientation=3), "columns of y_true must hold"),
+        (lambda X: end_point_error(X, X[..., [0, 1, 2, 7, 3, 4, 5, 6]], orientation=3), "y_pred"),
+        (lambda X: constraint_boxes(X, np.eye(9) + 0 * X[:, :2, :1, None], orientation=0), "X"),
+    ],
+)
+def test_pose_figures_refuse_a_wrong_orientation_layout(call, match):
+    X = make_pick(n_demos=3, n_steps=30, random_state=0).X
+    with pytest.raises((ValueError, TypeError), match=match):
+        call(X)
+
+
+def test_pose_constraint_boxes_bound_local_orientations_by_angle():
+    pick = make_pick(n_demos=6, n_steps=60, random_state=4)
+    X, F = pick.X, pick.frames
+    boxes = constraint_boxes(X, F, n_points=5, orientation=3)
+    assert boxes.lower.shape == (2, 4) and boxes.orientation == (3, 4, 5, 6)
+
+    # The local orientations written out with scipy: the frame's rotation inverted, applied.
+    def local(m, j, steps):
+        return Rotation.from_matrix(F[m, j, :3, :3]).inv() * Rotation.from_quat(X[m, steps, 3:7])
+
+    heads = Rotation.concatenate([local(m, 0, slice(0, 5)) for m in range(6)])
+    tails = Rotation.concatenate([local(m, 1, slice(-5, None)) for m in range(6)])
+    for k, ends in enumerate((heads, tails)):
+        center = Rotation.from_quat(boxes.orientation_center[k])
+        assert (center.inv() * ends).magnitude().max() == pytest.approx(
+            boxes.max_angle[k], abs=1e-9
+        )
+        np.testing.assert_allclose((center.inv() * ends).as_rotvec().mean(0), 0.0, atol=1e-9)
+    # The grasp is fixed relative to the object: the end box's angle is the noise's, small.
+    assert np.degrees(boxes.max_angle[1]) < 3.0
+    err = constraint_error(boxes, X, F, per_box=True, per_trajectory=True)
+    # Signs and a rigid motion of the whole world (demos and frames) change no count.
+    move = from_pose(
+        [0.3, -0.2, 0.1], Rotation.from_rotvec([0.4, -1.0, 2.5]).as_matrix(), n_extra_dims=5
+    )
+    turn = Rotation.from_matrix(move[:3, :3])
+    moved = X.copy()
+    moved[..., :3] = X[..., :3] @ move[:3, :3].T + move[:3, 8]
+    moved[..., 3:7] = (
+        (turn * Rotation.from_quat(X[..., 3:7].reshape(-1, 4))).as_quat().reshape(6, -1, 4)
+    )
+    for y, frames in ((_flip_signs(X), F), (moved, move @ F)):
+        np.testing.assert_array_equal(
+            constraint_error(boxes, y, frames, per_box=True, per_trajectory=True), err
+        )
+    # The right positions with the gripper turned 10° about its axis at the end: out of the box.
+    twisted = X.copy()
+    twist = Rotation.from_rotvec([0.0, 0.0, np.radians(10.0)])
+    turned = Rotation.from_quat(X[:, -8:, 3:7].reshape(-1, 4)) * twist
+    twisted[:, -8:, 3:7] = turned.as_quat().reshape(6, 8, 4)
+    got = constraint_error(boxes, twisted, F, per_box=True, per_trajectory=True)
+    np.testing.assert_array_equal(got[:, 0], err[:, 0])
+    # Written out: a Euclidean box over the other columns, and scipy's angles in the goal frame.
+    cols = [0, 1, 2, 7]
+    flat = constraint_boxes(X[..., cols], F[..., cols + [8], :][..., cols + [8]], n_points=5)
+    np.testing.assert_allclose(flat.lower, boxes.lower)
+    np.testing.assert_allclose(flat.upper, boxes.upper)
+    local = to_local(twisted[..., cols], F[..., cols + [8], :][..., cols + [8]])[:, :, 1]
+    in_box = np.all((local >= flat.lower[1] - 1e-9) & (local <= flat.upper[1] + 1e-9), axis=-1)
+    center = Rotation.from_quat(boxes.orientation_center[1])
+    for m in range(6):
+        q = Rotation.from_matrix(F[m, 1, :3, :3]).inv() * Rotation.from_quat(twisted[m, :, 3:7])
+        near = (center.inv() * q).magnitude() <= boxes.max_angle[1] + 1e-9
+        assert got[m, 1] == abs(np.count_nonzero(in_box[m] & near) - 5)
+        assert in_box[m, -5:].all() and not near[-5:].any()  # in its volume, turned out of it
+    wider = constraint_boxes(X, F, n_points=5, orientation=3, angle_margin=np.radians(15.0))
+    np.testing.assert_allclose(wider.max_angle, boxes.max_angle + np.radians(15.0))
+    np.testing.assert_array_equal(  # 10° inside the 15° margin: counted again
+        constraint_error(wider, twisted, F, per_box=True, per_trajectory=True),
+        constraint_error(wider, X, F, per_box=True, per_trajectory=True),
+    )
+    with pytest.raises(ValueError, match="boxes have 8"):
+        constraint_error(boxes, X[..., :7], F[..., :8, :8])
