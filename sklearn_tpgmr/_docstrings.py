@@ -52,14 +52,6 @@ n_jobs : int, default=None
     ``None`` means 1 even inside a joblib context: the chunks are too fine-grained to be
     sent to other workers, e.g. from within tasks that already run on a Dask cluster.
 """,
-    "metric_orientation": """
-orientation : int, sequence of 4 int or None, default=None
-    The quaternion columns of pose trajectories, as the estimators' ``orientation``
-    parameter (the first of four consecutive columns ``x, y, z, w``, or their indices):
-    left out of the distances, which then compare positions (and any extra features such
-    as the hand) alone; :func:`orientation_error` measures the orientations. ``None``: every
-    column is Euclidean.
-""",
 }
 
 _FIELD = re.compile(r"^( *)\{(\w+)\}$", re.MULTILINE)

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._critical_points import critical_point_errors, critical_points
-from ._docstrings import fill_doc
 from ._validation import _as_float_array, check_frames
 from .frames import to_local
 
@@ -80,7 +79,6 @@ def _step_errors(y_true, y_pred, orientation=None):
     return np.linalg.norm(y_true - y_pred, axis=-1)
 
 
-@fill_doc
 def trajectory_rmse(y_true, y_pred, *, per_trajectory=False, orientation=None):
     """Root mean squared Euclidean error over steps, averaged over trajectories.
 
@@ -91,7 +89,9 @@ def trajectory_rmse(y_true, y_pred, *, per_trajectory=False, orientation=None):
     y_true, y_pred : array-like of shape (n_trajectories, n_steps, n_features)
     per_trajectory : bool, default=False
         Return one figure per trajectory instead of their mean.
-    {metric_orientation}
+    orientation : int, sequence of 4 int or None, default=None
+        The quaternion columns of pose trajectories, as the estimators' ``orientation``: left
+        out of the distances; :func:`orientation_error` measures the orientations.
 
     Returns
     -------
@@ -109,7 +109,6 @@ def trajectory_rmse(y_true, y_pred, *, per_trajectory=False, orientation=None):
     return err if per_trajectory else float(np.mean(err))
 
 
-@fill_doc
 def mean_euclidean_error(y_true, y_pred, *, per_trajectory=False, orientation=None):
     """Mean over steps of the Euclidean error, averaged over trajectories.
 
@@ -121,7 +120,9 @@ def mean_euclidean_error(y_true, y_pred, *, per_trajectory=False, orientation=No
     y_true, y_pred : array-like of shape (n_trajectories, n_steps, n_features)
     per_trajectory : bool, default=False
         Return one figure per trajectory instead of their mean.
-    {metric_orientation}
+    orientation : int, sequence of 4 int or None, default=None
+        The quaternion columns of pose trajectories, as the estimators' ``orientation``: left
+        out of the distances; :func:`orientation_error` measures the orientations.
 
     Returns
     -------
@@ -155,7 +156,6 @@ def _check_trajectories(y, name, *, min_steps=1):
     return y
 
 
-@fill_doc
 def end_point_error(y_true, y_pred, *, per_trajectory=False, orientation=None):
     """Euclidean distance of a trajectory's first and last points from where they should be.
 
@@ -172,7 +172,9 @@ def end_point_error(y_true, y_pred, *, per_trajectory=False, orientation=None):
         Generated trajectories.
     per_trajectory : bool, default=False
         Return the start and end errors of every trajectory instead of their overall mean.
-    {metric_orientation}
+    orientation : int, sequence of 4 int or None, default=None
+        The quaternion columns of pose trajectories, as the estimators' ``orientation``: left
+        out of the distances; :func:`orientation_error` measures the orientations.
 
     Returns
     -------
@@ -209,7 +211,6 @@ def end_point_error(y_true, y_pred, *, per_trajectory=False, orientation=None):
     return err if per_trajectory else float(err.mean())
 
 
-@fill_doc
 def path_length(y, *, per_trajectory=False, orientation=None):
     """Length of the polyline through a trajectory's points.
 
@@ -219,7 +220,9 @@ def path_length(y, *, per_trajectory=False, orientation=None):
         Trajectories.
     per_trajectory : bool, default=False
         Return every trajectory's length instead of their mean.
-    {metric_orientation}
+    orientation : int, sequence of 4 int or None, default=None
+        The quaternion columns of pose trajectories, as the estimators' ``orientation``: left
+        out of the distances; :func:`orientation_error` measures the orientations.
 
     Returns
     -------
