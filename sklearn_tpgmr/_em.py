@@ -17,6 +17,7 @@ __all__ = ["MIN_ITER", "normalize_log_prob", "run_em"]
 
 # PbDlib runs at least this many EM iterations before testing convergence (nbMinSteps).
 MIN_ITER = 5
+_LOG_FLOOR = -600.0
 
 
 def normalize_log_prob(log_prob, axis=0):
@@ -25,9 +26,14 @@ def normalize_log_prob(log_prob, axis=0):
     A plain max / exp / sum (scipy's ``logsumexp`` handles infinities and signs, which EM's
     log-probabilities never have, at several times the cost on small arrays).
     """
-    top = log_prob.max(axis=axis, keepdims=True)
-    resp = np.exp(log_prob - top)
-    total = resp.sum(axis=axis, keepdims=True)
+    # The ufuncs' own reductions: the array methods add a Python call each.
+    top = np.maximum.reduce(log_prob, axis=axis, keepdims=True)
+    resp = log_prob - top
+    # Below e^-600 of the largest, a term changes no sum (nor, at 1e-261, any product after it);
+    # clipped there, exp and the products that follow stay off the slow path of subnormals.
+    np.maximum(resp, _LOG_FLOOR, out=resp)
+    np.exp(resp, out=resp)
+    total = np.add.reduce(resp, axis=axis, keepdims=True)
     resp /= total
     return np.squeeze(np.log(total) + top, axis=axis), resp
 
@@ -75,7 +81,7 @@ def run_em(params, e_step, m_step, *, tol, max_iter, repair=None, verbose=0, nam
         start = time.perf_counter()
         log_norm, resp = e_step(params)
         params = m_step(resp)
-        lower_bounds.append(float(log_norm.sum()) / log_norm.shape[0])  # np.mean's own sum
+        lower_bounds.append(float(np.add.reduce(log_norm)) / log_norm.shape[0])  # np.mean's sum
         if verbose:
             took = f" ({time.perf_counter() - start:.3g} s)" if verbose >= 2 else ""
             print(f"{name} iteration {n_iter}: average log-likelihood {lower_bounds[-1]:.6f}{took}")

@@ -22,6 +22,7 @@ from . import _gaussian as G
 from ._base import DemonstrationTagsMixin, check_fitted_input
 from ._blas import single_thread_blas
 from ._criteria import TPGMMCriteriaMixin
+from ._design import QuadraticDesign
 from ._docstrings import fill_doc
 from ._em import MIN_ITER, normalize_log_prob, run_em
 from ._local_data import local_data, regularization_scale, resolve_times
@@ -43,11 +44,6 @@ __all__ = ["TPGMM", "local_data"]
 _MIN_COUNT = 1.0
 _SINGULAR_RTOL = 1e-12
 
-_LOG_2PI = np.log(2.0 * np.pi)
-# EM works through the points in blocks whose largest temporary holds about this many doubles
-# (2 MB, cache-sized); small data sets are a single block.
-_EM_BLOCK_DOUBLES = 2**18
-
 
 # Above this many (point coordinates x components), EM runs with single-threaded BLAS, as
 # scikit-learn's KMeans does: its products are cache-sized blocks, which a second BLAS thread
@@ -65,87 +61,21 @@ def _em_blas_threads(size):
 
 def _estimate_log_prob(data, weights, means, covariances):
     """``log π_i + Σ_j log N(x^(j) | μ_i^(j), Σ_i^(j))`` of shape (N, K)."""
-    return _log_prob(_features(data), weights, means, covariances).T
+    design = QuadraticDesign(data)
+    return design.log_prob(_coefficients(design, weights, means, covariances)).T
 
 
-def _features(data):
-    """Local data ``(N, P, D)`` as one row per frame and dimension, ``(P * D, N)``.
+def _coefficients(design, weights, means, covariances, log_det=None):
+    """The E-step's coefficients on ``design`` (:meth:`QuadraticDesign.coefficients`).
 
-    EM works on this layout: every element-wise pass then runs along the points.
+    ``log_det`` (K,), the covariances' log-determinants summed over frames, when the caller has
+    them (the degeneracy check of :func:`_degenerate` factorises every covariance); otherwise
+    the covariances are factorised here, which also tells a matrix that is not SPD.
     """
-    return np.ascontiguousarray(data.reshape(data.shape[0], -1).T)
-
-
-def _log_prob(xt, weights, means, covariances, chol=None):
-    """``log π_i + Σ_j log N(...)`` of shape (K, N) from :func:`_features` ``(P * D, N)``.
-
-    With ``W = L^{-1}`` (``Σ = L L^T``; ``chol``, when the caller already has it) the
-    Mahalanobis terms are ``||W x - W μ||²``: per frame, one matrix product of the factors of
-    every component with that frame's coordinates of the points, squared and summed over
-    dimensions and frames.
-    """
-    K, P, D = means.shape
-    N = xt.shape[1]
-    L = G.cholesky(covariances) if chol is None else chol
-    W = np.linalg.inv(L).transpose(1, 0, 2, 3)  # (P, K, D, D), lower triangular
-    log_det = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(axis=(-1, -2))  # (K,)
-    const = (np.log(weights) - 0.5 * (P * D * _LOG_2PI + log_det))[:, None]
-    centres = np.matmul(W, means.transpose(1, 0, 2)[..., None]).reshape(P, K * D, 1)
-    W = W.reshape(P, K * D, D)
-    points = xt.reshape(P, D, N)
-    out = np.empty((K, N))
-    step = max(1, _EM_BLOCK_DOUBLES // (P * K * D))
-    for start in range(0, N, step):
-        # A contiguous copy of the block: multithreaded BLAS is erratic on a strided operand
-        # whose rows are far apart.
-        block = points if step >= N else np.ascontiguousarray(points[..., start : start + step])
-        z = np.matmul(W, block)  # (P, K * D, n)
-        z -= centres
-        z *= z
-        maha = z.reshape(P, K, D, -1).sum(axis=(0, 2))
-        out[:, start : start + step] = const - 0.5 * maha
-    return out
-
-
-def _normalize(log_prob):
-    """Log-normaliser (N,) and responsibilities (K, N) of log-probabilities (K, N)."""
-    return normalize_log_prob(log_prob, axis=0)
-
-
-def _scatter(xt, resp, means):
-    """``Σ_n r_kn (x_n^(j) - μ_k^(j))(x_n^(j) - μ_k^(j))^T``: (K, P, D, D).
-
-    ``xt`` from :func:`_features`, ``resp`` (K, N). Data that fit in one block take the
-    deviations from every mean directly (the fewest array operations). Larger data go block by
-    block with one matrix product per frame, the weighted points of every component against the
-    points, ``Σ_n r_kn x_n x_nᵀ``, and the terms of the means in closed form; the points are
-    first centred on their own mean, so that the subtraction loses no more than the components'
-    spread against the data's.
-    """
-    K, P, D = means.shape
-    N = xt.shape[1]
-    step = max(1, _EM_BLOCK_DOUBLES // (K * P * D))
-    if N <= step:
-        diff = xt - means.reshape(K, P * D, 1)  # (K, P * D, N)
-        weighted = (diff * resp[:, None]).reshape(K, P, D, N)
-        return np.matmul(weighted, np.swapaxes(diff.reshape(K, P, D, N), -1, -2))
-    shift = xt.mean(axis=1)  # (P * D,)
-    centres = (means.reshape(K, P * D) - shift).reshape(K, P, D)
-    out = np.zeros((P, K * D, D))
-    sums = np.zeros((K, P * D))  # Σ_n r_kn (x_n - shift)
-    for start in range(0, N, step):
-        x = xt[:, start : start + step] - shift[:, None]
-        r = resp[:, start : start + step]
-        sums += r @ x.T
-        x = x.reshape(P, 1, D, -1)
-        weighted = (x * r[:, None]).reshape(P, K * D, -1)
-        out += np.matmul(weighted, np.swapaxes(x[:, 0], -1, -2))
-    out = out.reshape(P, K, D, D).transpose(1, 0, 2, 3)
-    cross = centres[..., :, None] * sums.reshape(K, P, D)[..., None, :]
-    total = resp.sum(axis=1)[:, None, None, None]
-    out -= cross + np.swapaxes(cross, -1, -2)
-    out += total * centres[..., :, None] * centres[..., None, :]
-    return out
+    if log_det is None:
+        L = G.cholesky(covariances)
+        log_det = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(axis=(-1, -2))
+    return design.coefficients(weights, means, np.linalg.inv(covariances), log_det)
 
 
 def _diagonal(reg_covar, D):
@@ -153,30 +83,15 @@ def _diagonal(reg_covar, D):
     return np.asarray(reg_covar, dtype=float)[..., None] * np.eye(D)
 
 
-def _m_step(data, resp, reg_covar):
-    """Priors, per-frame means and regularised covariances from responsibilities (N, K).
-
-    ``reg_covar`` is a float or, per frame and dimension, ``(P, D)``.
-    """
-    D = data.shape[2]
-    return _m_step_features(_features(data), data.shape[1:], resp.T, _diagonal(reg_covar, D))
-
-
-def _m_step_features(xt, shape, resp, reg):
-    """:func:`_m_step` on :func:`_features` ``(P * D, N)`` with responsibilities (K, N).
-
-    ``reg`` is ``_diagonal(reg_covar, D)``.
-    """
-    P, D = shape
-    N = xt.shape[1]
-    nk = resp.sum(axis=1) + 10 * np.finfo(float).eps
-    means = (resp @ xt.T).reshape(-1, P, D) / nk[:, None, None]
-    covariances = _scatter(xt, resp, means) / nk[:, None, None, None]
-    covariances = G.symmetrize(covariances) + reg
-    return nk / N, means, covariances
+def _m_step(design, sums, reg):
+    """Priors, per-frame means and regularised covariances from the sums ``resp @ Φᵀ``
+    (:meth:`QuadraticDesign.expectations`); ``reg`` is ``_diagonal(reg_covar, D)``."""
+    counts, means, covariances = design.moments(sums)
+    covariances += reg
+    return counts / design.n_points, means, covariances
 
 
-def _init_time(data, n_components, reg_covar):
+def _init_time(data, n_components, reg_covar, design=None):
     """PbDlib's time-based initialisation: K equal time bins, ``edge_i <= t < edge_{i+1}``."""
     t = data[:, 0, 0]
     edges = np.linspace(t.min(), t.max(), n_components + 1)
@@ -188,13 +103,11 @@ def _init_time(data, n_components, reg_covar):
             f"{n_components} time bins; found bin counts {counts.tolist()}. Use fewer components "
             "or more time steps."
         )
+    design = QuadraticDesign(data) if design is None else design
     resp = (labels == np.arange(n_components)[:, None]).astype(float)  # (K, N)
-    N, P, D = data.shape
-    xt = _features(data)
-    means = (resp @ xt.T).reshape(-1, P, D) / counts[:, None, None]
     # Unbiased (N - 1) scatter, as MATLAB's cov().
-    covariances = _scatter(xt, resp, means) / (counts[:, None, None, None] - 1)
-    covariances = G.symmetrize(covariances) + _diagonal(reg_covar, D)
+    _, means, covariances = design.moments(design.sums(resp), ddof=1.0, floor=0.0)
+    covariances += _diagonal(reg_covar, data.shape[2])
     return counts / counts.sum(), means, covariances
 
 
@@ -213,24 +126,29 @@ def _init_resp(data, n_components, init_params, random_state):
 
 def _degenerate(weights, covariances, N):
     """Components that are empty (``n_k < 1``) or singular in some frame, the singular ones, and
-    the Cholesky factors of the covariances when they were computed (the next E-step's)."""
-    diag = np.diagonal(covariances, axis1=-2, axis2=-1)  # (K, P, D)
-    if (diag > 0).all():
+    the log-determinants of the covariances summed over frames when they were computed (the next
+    E-step's, :func:`_coefficients`)."""
+    try:
+        L = np.linalg.cholesky(covariances)
+    except np.linalg.LinAlgError:
+        L = None
+    diag = covariances.diagonal(0, -2, -1)  # (K, P, D)
+    if L is not None:
         # Fast path, the same verdict: the correlation matrix C has trace D, so its largest
-        # eigenvalue is at most D and its smallest at least det(C) / D^(D-1); det(C) comes from
-        # a Cholesky factorisation, cheaper than the eigenvalues. Only when that bound does not
-        # clear the threshold are the eigenvalues computed.
+        # eigenvalue is at most D and its smallest at least det(C) / D^(D-1); det(C) is the
+        # product of diag(L)² / diag(Σ) (each in (0, 1]), cheaper than the eigenvalues. Only
+        # when that bound does not clear the threshold are the eigenvalues computed. (The
+        # ufuncs' own reductions: the array methods add a Python call each.)
+        root = L.diagonal(0, -2, -1)
+        ratio = root * root
+        ratio /= diag
         D = diag.shape[-1]
-        try:
-            L = np.linalg.cholesky(covariances)
-        except np.linalg.LinAlgError:
-            L = None
-        if L is not None:
-            log_det_c = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(-1)
-            log_det_c -= np.log(diag).sum(-1)
-            if (log_det_c - (D - 1) * np.log(D) > np.log(_SINGULAR_RTOL) + 1e-9).all():
-                singular = np.zeros(weights.shape[0], dtype=bool)
-                return (weights * N < _MIN_COUNT) | singular, singular, L
+        if np.minimum.reduce(np.multiply.reduce(ratio, axis=-1), axis=None) > (
+            _SINGULAR_RTOL * D ** (D - 1) * (1.0 + 1e-9)
+        ):
+            log_det = np.add.reduce(np.log(root).reshape(root.shape[0], -1), axis=1)
+            log_det *= 2.0
+            return weights < _MIN_COUNT / N, np.zeros(weights.shape[0], dtype=bool), log_det
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = 1.0 / np.sqrt(diag)
         eig = np.linalg.eigvalsh(
@@ -240,7 +158,7 @@ def _degenerate(weights, covariances, N):
     return (weights * N < _MIN_COUNT) | singular, singular, None
 
 
-def _reseed(data, weights, means, covariances, bad):
+def _reseed(design, data, weights, means, covariances, bad):
     """Move the degenerate components ``bad`` onto the points the other components explain worst.
 
     Each re-seeded component is centred, in every frame, on one of those points, with the
@@ -253,9 +171,8 @@ def _reseed(data, weights, means, covariances, bad):
             "the local data are degenerate, e.g. a coordinate that never varies. Set reg_covar > 0 "
             "or use fewer components."
         )
-    log_norm = logsumexp(
-        _estimate_log_prob(data, weights[good], means[good], covariances[good]), axis=1
-    )
+    coef = _coefficients(design, weights[good], means[good], covariances[good])
+    log_norm = normalize_log_prob(design.log_prob(coef), axis=0)[0]
     worst = np.argsort(log_norm, kind="stable")[: np.count_nonzero(bad)]
     weights, means, covariances = weights.copy(), means.copy(), covariances.copy()
     means[bad] = data[worst]
@@ -264,17 +181,17 @@ def _reseed(data, weights, means, covariances, bad):
     return weights / weights.sum(), means, covariances
 
 
-def _repair(data, weights, means, covariances, n_iter, reseeds, spent):
+def _repair(design, data, weights, means, covariances, n_iter, reseeds, spent):
     """Re-seed the degenerate components, each at most once per fit.
 
     ``reseeds`` records ``(n_iter, count)`` and ``spent`` (K,) the components already re-seeded:
     re-seeding one again would only chase data that do not support it, so it is kept if
     ``reg_covar`` holds it positive definite, and is an error if its covariance is singular.
-    Returns the parameters and the Cholesky factors of the covariances (or None).
+    Returns the parameters and the covariances' summed log-determinants (or None).
     """
-    bad, singular, chol = _degenerate(weights, covariances, data.shape[0])
+    bad, singular, log_det = _degenerate(weights, covariances, data.shape[0])
     if not bad.any():  # the usual case, without the array work below
-        return weights, means, covariances, chol
+        return weights, means, covariances, log_det
     again = np.flatnonzero(bad & spent & singular)
     if again.size:
         raise ValueError(
@@ -284,10 +201,10 @@ def _repair(data, weights, means, covariances, n_iter, reseeds, spent):
         )
     fresh = bad & ~spent
     if not np.any(fresh):
-        return weights, means, covariances, chol
+        return weights, means, covariances, log_det
     spent |= fresh
     reseeds.append((n_iter, int(np.count_nonzero(fresh))))
-    return _reseed(data, weights, means, covariances, fresh) + (None,)
+    return _reseed(design, data, weights, means, covariances, fresh) + (None,)
 
 
 def fit_tpgmm(
@@ -315,43 +232,46 @@ def fit_tpgmm(
     N, P, D = data.shape
     check_n_components(n_components, N)
     rng = check_random_state(random_state)
-    init_reg = reg_covar if reg_covar_init is None else reg_covar_init
-    if init_params == "time":
-        weights, means, covariances = _init_time(data, n_components, init_reg)
-    else:
-        resp = _init_resp(data, n_components, init_params, rng)
-        weights, means, covariances = _m_step(data, resp, init_reg)
+    with _em_blas_threads(data.size * n_components):
+        init_reg = reg_covar if reg_covar_init is None else reg_covar_init
+        design = QuadraticDesign(data)
+        if init_params == "time":
+            weights, means, covariances = _init_time(data, n_components, init_reg, design)
+        else:
+            resp = _init_resp(data, n_components, init_params, rng)
+            sums = design.sums(resp.T)
+            weights, means, covariances = _m_step(design, sums, _diagonal(init_reg, D))
 
-    reseeds = []  # (iteration, number of components re-seeded after its M-step); 0 = init
-    spent = np.zeros(n_components, dtype=bool)
-    # The parameters carry the covariances' Cholesky factors from the degeneracy check of
-    # _repair to the next E-step: one factorisation per iteration.
-    params = _repair(data, weights, means, covariances, 0, reseeds, spent)
-    xt = _features(data)
-    reg = _diagonal(reg_covar, D)
+        reseeds = []  # (iteration, number of components re-seeded after its M-step); 0 = init
+        spent = np.zeros(n_components, dtype=bool)
+        # The parameters carry the covariances' log-determinants from the degeneracy check of
+        # _repair to the next E-step: one factorisation per iteration.
+        params = _repair(design, data, weights, means, covariances, 0, reseeds, spent)
+        reg = _diagonal(reg_covar, D)
 
-    def e_step(params):
-        return _normalize(_log_prob(xt, *params))
+        def e_step(params):
+            # The log-likelihoods and the M-step's sums (the "responsibilities" run_em passes on).
+            return design.expectations(_coefficients(design, *params))
 
-    def m_step(resp):
-        return _m_step_features(xt, (P, D), resp, reg) + (None,)
+        def m_step(sums):
+            return _m_step(design, sums, reg) + (None,)
 
-    def repair(params, n_iter):
-        count = len(reseeds)
-        params = _repair(data, *params[:3], n_iter, reseeds, spent)
-        return params, len(reseeds) > count
+        def repair(params, n_iter):
+            count = len(reseeds)
+            params = _repair(design, data, *params[:3], n_iter, reseeds, spent)
+            return params, len(reseeds) > count
 
-    (weights, means, covariances, _), diagnostics = run_em(
-        params,
-        e_step,
-        m_step,
-        tol=tol,
-        max_iter=max_iter,
-        repair=repair,
-        verbose=verbose,
-        name=name,
-        stacklevel=5,  # fit_tpgmm <- _fit_mixture <- fit <- _fit_context <- caller
-    )
+        (weights, means, covariances, _), diagnostics = run_em(
+            params,
+            e_step,
+            m_step,
+            tol=tol,
+            max_iter=max_iter,
+            repair=repair,
+            verbose=verbose,
+            name=name,
+            stacklevel=5,  # fit_tpgmm <- _fit_mixture <- fit <- _fit_context <- caller
+        )
     if reseeds:
         warnings.warn(
             f"EM re-seeded {sum(n for _, n in reseeds)} component(s) that emptied (less than "
@@ -406,18 +326,17 @@ class TPGMMFitMixin:
         scale = regularization_scale(data, self.reg_covar_scale)
         reg_covar = self.reg_covar * scale
         init = self.reg_covar if self.reg_covar_init is None else self.reg_covar_init
-        with _em_blas_threads(data.size * self.n_components):
-            fitted = fit_tpgmm(
-                data,
-                n_components=self.n_components,
-                init_params=self.init_params,
-                reg_covar=reg_covar,
-                tol=self.tol,
-                max_iter=self.max_iter,
-                random_state=self.random_state,
-                verbose=self.verbose,
-                reg_covar_init=init * scale,
-            )
+        fitted = fit_tpgmm(
+            data,
+            n_components=self.n_components,
+            init_params=self.init_params,
+            reg_covar=reg_covar,
+            tol=self.tol,
+            max_iter=self.max_iter,
+            random_state=self.random_state,
+            verbose=self.verbose,
+            reg_covar_init=init * scale,
+        )
         self.times_ = times
         self.reg_covar_ = reg_covar
         self.weights_ = fitted["weights"]

@@ -1,0 +1,187 @@
+"""EM's quadratic design (``sklearn_tpgmr._design``) against the quantities written out.
+
+The design computes the E-step's log-densities and the M-step's moments as matrix products over
+quadratic features of the data centred on their mean. Each is checked against an independent
+computation (SciPy's Gaussian log-density, the two-pass weighted scatter), on the one-block path
+and on the path that rebuilds the features block by block, and whole fits against the per-step
+reference of ``benchmarks/reference.py`` on data whose offset, units or narrow components would
+expose a loss of digits.
+"""
+
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import make_demos
+from numpy.testing import assert_allclose
+from scipy.special import logsumexp
+from scipy.stats import multivariate_normal
+
+from sklearn_tpgmr import TPGMM
+from sklearn_tpgmr import _design as design_module
+from sklearn_tpgmr._design import QuadraticDesign
+from sklearn_tpgmr.mixture import _coefficients, fit_tpgmm, local_data
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks import reference as R  # noqa: E402
+
+# (points, frames, dimensions per frame, components): Data02's shape, odd K, one frame, more
+# dimensions, a single point.
+SHAPES = [(800, 2, 3, 3), (257, 3, 4, 5), (60, 1, 2, 1), (120, 3, 8, 4), (1, 2, 3, 2)]
+
+
+def _problem(shape, seed=0, offset=100.0):
+    """Local data offset from the origin, with scales three orders apart across dimensions (time
+    in seconds against positions in millimetres, say), and a random mixture over them."""
+    N, P, D, K = shape
+    rng = np.random.default_rng(seed)
+    scales = 10.0 ** rng.uniform(-1.5, 1.5, (P, D))
+    data = offset + scales * rng.standard_normal((N, P, D))
+    weights = rng.dirichlet(np.ones(K))
+    means = offset + scales * rng.standard_normal((K, P, D))
+    A = rng.standard_normal((K, P, D, D))
+    correlated = A @ np.swapaxes(A, -1, -2) + D * np.eye(D)
+    covariances = correlated * scales[..., :, None] * scales[..., None, :]
+    return data, weights, means, covariances
+
+
+def _designs(data, monkeypatch):
+    """The design with Φ kept, and rebuilt in blocks of a few points (several blocks)."""
+    kept = QuadraticDesign(data)
+    with monkeypatch.context() as m:
+        m.setattr(design_module, "_BLOCK_DOUBLES", 7 * kept.n_columns)
+        blocked = QuadraticDesign(data, cache_doubles=0)
+    return kept, blocked
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_log_prob_is_the_prior_times_the_frames_densities(shape, monkeypatch):
+    data, weights, means, covariances = _problem(shape)
+    N, P, D, K = shape
+    want = np.log(weights)[:, None] + np.array(
+        [
+            sum(
+                multivariate_normal(means[k, j], covariances[k, j]).logpdf(data[:, j]).reshape(N)
+                for j in range(P)
+            )
+            for k in range(K)
+        ]
+    )
+    for design in _designs(data, monkeypatch):
+        got = design.log_prob(_coefficients(design, weights, means, covariances))
+        # Both sides lose eps · cond(Σ) (up to 1e6 here, from the scales) of the largest term.
+        assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_moments_are_the_weighted_means_and_two_pass_scatter(shape, monkeypatch):
+    data, *_ = _problem(shape, seed=1)
+    N, P, D, K = shape
+    rng = np.random.default_rng(2)
+    resp = rng.dirichlet(np.ones(K), size=N).T  # (K, N)
+    n = resp.sum(axis=1)
+    means = np.einsum("kn,npd->kpd", resp, data) / n[:, None, None]
+    diff = data[None] - means[:, None]  # (K, N, P, D)
+    scatter = np.einsum("kn,knpi,knpj->kpij", resp, diff, diff)  # written out, two passes
+    spread = np.sqrt(np.einsum("kpii->kpi", scatter / n[:, None, None, None]))
+    for design in _designs(data, monkeypatch):
+        counts, got_means, got = design.moments(design.sums(resp), floor=0.0)
+        assert_allclose(counts, n, rtol=1e-13)
+        assert_allclose(got_means, means, rtol=0, atol=1e-13 * np.abs(data).max())
+        # Each entry relative to the product of its two standard deviations (the units); a
+        # one-point component has none, and the reference's own means are off by ~1e-14.
+        err = np.abs(got - scatter / n[:, None, None, None])
+        floor = (1e-13 * np.abs(data).max()) ** 2
+        assert np.all(err <= 1e-12 * spread[..., :, None] * spread[..., None, :] + floor)
+        assert np.array_equal(got, np.swapaxes(got, -1, -2))  # exactly symmetric
+
+
+def test_moments_with_hard_labels_are_numpy_cov(monkeypatch):
+    data, *_ = _problem((90, 2, 3, 3), seed=3)
+    labels = np.arange(90) % 3
+    resp = (labels == np.arange(3)[:, None]).astype(float)
+    for design in _designs(data, monkeypatch):
+        counts, means, covariances = design.moments(design.sums(resp), ddof=1.0, floor=0.0)
+        assert counts.tolist() == [30.0, 30.0, 30.0]
+        for k in range(3):
+            for j in range(2):
+                members = data[labels == k, j]
+                assert_allclose(means[k, j], members.mean(axis=0), rtol=1e-13)
+                assert_allclose(covariances[k, j], np.cov(members.T), rtol=1e-11)
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_expectations_are_the_normalised_log_prob_and_its_sums(shape, monkeypatch):
+    data, weights, means, covariances = _problem(shape, seed=4)
+    kept, blocked = _designs(data, monkeypatch)
+    log_prob = kept.log_prob(_coefficients(kept, weights, means, covariances))
+    resp = np.exp(log_prob - logsumexp(log_prob, axis=0))
+    # Sums of terms of both signs: relative to the sums of their magnitudes.
+    magnitude = resp @ np.abs(kept._rows(0, kept.n_points)).T
+    for design in (kept, blocked):
+        log_norm, sums = design.expectations(_coefficients(design, weights, means, covariances))
+        assert_allclose(log_norm, logsumexp(log_prob, axis=0), rtol=1e-13, atol=1e-12)
+        assert np.all(np.abs(sums - kept.sums(resp)) <= 1e-13 * magnitude)
+
+
+def test_a_fit_is_the_same_with_the_features_rebuilt_in_blocks(monkeypatch):
+    X, F = make_demos(6, 50, n_features=3, n_frames=3)
+    data = local_data(X, F, np.linspace(0, 1, 50))
+    kw = dict(init_params="time", reg_covar=1e-4, tol=1e-5, max_iter=100, random_state=0)
+    kept = fit_tpgmm(data, n_components=5, **kw)
+    monkeypatch.setattr(design_module, "_CACHE_DOUBLES", 0)
+    monkeypatch.setattr(design_module, "_BLOCK_DOUBLES", 2000)  # 48 points a block
+    blocked = fit_tpgmm(data, n_components=5, **kw)
+    assert blocked["n_iter"] == kept["n_iter"]
+    for key in ("weights", "means", "covariances"):
+        assert_allclose(blocked[key], kept[key], rtol=0, atol=1e-12)
+
+
+def _shifted(X, F, offset, scale):
+    """Demonstrations and frames in other units (``scale``) and moved by ``offset``."""
+    d = X.shape[-1]
+    F = F.copy()
+    F[..., :d, d] = scale * F[..., :d, d] + offset
+    return scale * X + offset, F
+
+
+@pytest.mark.parametrize(
+    "offset, scale, time_scale",
+    [(1e3, 1.0, 1.0), (1e3, 1.0, 1e3), (1e6, 1e3, 1e3), (0.0, 1e-3, 1.0)],
+    ids=["offset", "offset, ms", "mm and ms, offset 1e6", "km"],
+)
+def test_fit_on_offset_data_in_other_units_matches_the_reference(offset, scale, time_scale):
+    # The design centres the data on their mean: an offset or a change of units costs no digits,
+    # so the fit stays within the fast path's 1e-10 of the two-pass reference (measured: a few
+    # 1e-14 of each array's scale).
+    X, F = make_demos(6, 50, n_features=3, n_frames=3, noise=0.02)
+    X, F = _shifted(X, F, np.array([1.0, -2.0, 0.5]) * offset, scale)
+    times = np.linspace(0, 1, 50) * time_scale
+    reg = 1e-4 * scale**2
+    ref = R.fit_tpgmm(X, F, times, n_components=5, reg_covar=reg)
+    model = TPGMM(5, times=times, reg_covar=reg).fit(X, F)
+    assert model.n_iter_ == ref["n_iter"]
+    for key in ("weights", "means", "covariances"):
+        want = ref[key]
+        assert_allclose(getattr(model, key + "_"), want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+
+def test_narrow_components_lose_at_most_the_bound_of_their_distance_to_the_mean():
+    # Fifteen components a millimetre wide along trajectories a metre long, barely regularised:
+    # the second moments about the data's mean lose up to eps · |μ - mean|²_Λ ≈ 2e-16 · 2.5e5
+    # ≈ 6e-11 of each covariance entry's scale (σ_i σ_j), the one place where the design is less
+    # exact than the two-pass reference (measured 1.4e-11; the two-pass code: 9e-14).
+    X, F = make_demos(8, 200, n_features=2, n_frames=2, noise=1e-3)
+    times = np.linspace(0, 1, 200)
+    kw = dict(n_components=15, reg_covar=1e-8, max_iter=100)
+    ref = R.fit_tpgmm(X, F, times, **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # 100 iterations do not converge at tol=1e-5
+        model = TPGMM(times=times, **kw).fit(X, F)
+    sd = np.sqrt(np.einsum("kpii->kpi", ref["covariances"]))
+    err = np.abs(model.covariances_ - ref["covariances"]) / (sd[..., :, None] * sd[..., None, :])
+    assert err.max() < 1e-10
+    assert_allclose(model.means_, ref["means"], rtol=0, atol=1e-10)
+    assert_allclose(model.weights_, ref["weights"], rtol=0, atol=1e-10)
