@@ -17,7 +17,7 @@ means and covariances of the generated points; ``repeat`` lays ``n`` copies of t
 to end, so that ``n`` per-step weightings (a batch of γ) are fused in one call.
 """
 
-import math
+import functools
 
 import numpy as np
 
@@ -25,6 +25,19 @@ from . import _gaussian as G
 from .frames import split
 
 __all__ = ["FUSIONS", "frame_maps", "checked_inverse"]
+
+
+@functools.cache
+def homogeneous_row(d):
+    """The last row ``[0, ..., 0, 1]`` of a homogeneous frame of ``d`` features."""
+    row = np.zeros(d + 1)
+    row[d] = 1.0
+    row.flags.writeable = False
+    return row
+
+
+# The signs of the adjugate of a 2 x 2 matrix.
+_ADJUGATE_SIGNS = np.array([[1.0, -1.0], [-1.0, 1.0]])
 
 
 def inverse_frames(frames, det=None):
@@ -37,9 +50,8 @@ def inverse_frames(frames, det=None):
         # The adjugate: a handful of element-wise operations instead of a batched LAPACK call.
         if det is None:
             det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
-        B = np.swapaxes(A[..., ::-1, ::-1], -1, -2) / det[..., None, None]  # [[d, b], [c, a]]
-        B[..., 0, 1] *= -1.0
-        B[..., 1, 0] *= -1.0
+        # [[d, -b], [-c, a]] / det
+        B = np.swapaxes(A[..., ::-1, ::-1], -1, -2) / (det[..., None, None] * _ADJUGATE_SIGNS)
     else:
         B = np.linalg.inv(A)
     return B, (B @ b[..., None])[..., 0]
@@ -50,14 +62,16 @@ def checked_inverse(frames, limit):
     frame, else None."""
     A = frames[..., :-1, :-1]
     norm2 = np.einsum("...ij,...ij->...", A, A)
-    if not (norm2 > 1e-200).all():
-        return None
     if A.shape[-1] == 2:
-        # For 2 x 2 matrices ||A^{-1}||_F = ||A||_F / |det A|.
+        # For 2 x 2 matrices ||A^{-1}||_F = ||A||_F / |det A| (a zero or NaN det fails).
         det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
-        if not (norm2 < limit * np.abs(det)).all():
+        bound = np.abs(det)
+        bound *= limit
+        if not (norm2 < bound).all():
             return None
         return inverse_frames(frames, det)
+    if not (norm2 > 1e-200).all():
+        return None
     with np.errstate(all="ignore"):
         try:
             inverse = inverse_frames(frames)
@@ -68,54 +82,53 @@ def checked_inverse(frames, limit):
     return inverse
 
 
-# Reproduction works on the precision form of the Gaussians, with the entries of the small
-# matrices as separate arrays (see ``_gaussian.ldl_soa``). Moving a Gaussian by a frame is
-# linear in its precision Λ and information vector η = Λ μ, so it is a matrix product of the
-# model's parameters (computed once at fit) with coefficients built from the frame alone.
+# Reproduction works on the precision form of the Gaussians. Moving a Gaussian by a frame is
+# linear in its precision Λ and information vector η = Λ μ, so the moved parameters are small
+# matrix products of the model's parameters (arranged once at fit) with the frame's inverse.
 #
-# fusion="product": a component in one frame over [t, x] is held as
-#   θ = [Λ_tt, η_t, vec(Λ_xx) (d*d, row-major), then (η_x[a], Λ_xt[a]) for a = 0 .. d-1];
-# with B = A^{-1} and c = B b, the moved component (precision Ã^{-T} Λ Ã^{-1}, Ã = diag(1, A))
-# has Λ'_tt = Λ_tt, η'_t = η_t + Λ_tx c, Λ'_xx = B^T Λ_xx B, η'_x = B^T (η_x + Λ_xx c) and
-# Λ'_xt = B^T Λ_xt. Conditioning on t needs no inverse of the joint precision: with
-# [u, v] = Λ_xx^{-1} [η_x, Λ_xt], the conditional mean is u - v t, its covariance Λ_xx^{-1}, and
-# the time marginal has precision s = Λ_tt - Λ_tx v and mean (η_t - Λ_tx u) / s.
+# fusion="product": a component in one frame over z = [x, t] (time last, measured from the
+# middle t0 of the fitted stamps) is held as the D x (D+1) block G = [Λ | η]; with B = A^{-1},
+# c = B b, H = diag(B, 1) and R = [[H, (c, 0)], [0, 1]], the moved component (precision
+# H^T Λ H, information H^T (η + Λ (c, 0))) is H^T G R: Λ'_xx = B^T Λ_xx B, Λ'_xt = B^T Λ_xt,
+# η'_x = B^T (η_x + Λ_xx c), Λ'_tt = Λ_tt and η'_t = η_t + Λ_tx c. Conditioning on t needs no
+# inverse of the joint precision: with [v, u] = Λ_xx^{-1} [Λ_xt, η_x], the conditional mean is
+# u - v t, its covariance Λ_xx^{-1}, and the time marginal has precision s = Λ_tt - Λ_tx v and
+# mean b / s, b = η_t - Λ_tx u.
 #
 # fusion="gmr": each frame's GMR output at a step is held as [vec(Π) (d*d), n = Π m (d)]; the
 # moved one is [vec(B^T Π B), B^T (n + Π c)].
 
+_EYE2 = np.eye(2)
+# The coefficients of tc^2 and tc in log r_k(t) = c_k - s_k tc^2 / 2 + b_k tc, from [s, b].
+_QUADRATIC_LINEAR = np.array([-0.5, 1.0])[:, None, None]
 
-def _product_parameters(precisions, means):
-    """θ of every component in every frame, ``(P, 2 + d*d + 2*d, K)``."""
+
+def _product_parameters(precisions, means, t0):
+    """``G = [Λ | η]`` over ``[x, t - t0]`` of every component in every frame, row by row:
+    ``(P, D * K, D+1)``, row ``i * K + k`` the row ``i`` of component ``k``'s block."""
     K, P, D = means.shape
-    d = D - 1
-    n = 2 + d * d
-    prec = np.transpose(precisions, (1, 2, 3, 0))  # (P, D, D, K)
-    eta = np.einsum("kpij,kpj->pik", precisions, means)  # (P, D, K)
-    theta = np.empty((P, n + 2 * d, K))
-    theta[:, 0] = prec[:, 0, 0]
-    theta[:, 1] = eta[:, 0]
-    theta[:, 2:n] = prec[:, 1:, 1:].reshape(P, d * d, K)
-    theta[:, n::2] = eta[:, 1:]
-    theta[:, n + 1 :: 2] = prec[:, 1:, 0]
-    return theta
+    order = np.r_[1:D, 0]  # [x, t]: time last
+    prec = precisions[:, :, order[:, None], order]
+    centred = means[:, :, order] - np.r_[np.zeros(D - 1), t0]
+    eta = np.einsum("kpij,kpj->kpi", prec, centred)
+    blocks = np.concatenate([prec, eta[..., None]], axis=-1)  # (K, P, D, D+1)
+    return np.ascontiguousarray(blocks.transpose(1, 2, 0, 3)).reshape(P, D * K, D + 1)
 
 
-def _product_coefficients(B, c):
-    """Linear maps ``θ -> θ'`` of components moved by frames, ``(..., E, E)`` from B, c."""
+def _homogeneous(B, c):
+    """``R = [[B, 0, c], [0, 1, 0], [0, 0, 1]]`` of frame inverses, ``(..., d+2, d+2)``."""
     d = B.shape[-1]
-    n = 2 + d * d
-    lead = B.shape[:-2]
-    Bt = np.swapaxes(B, -1, -2)
-    C = np.zeros(lead + (n + 2 * d, n + 2 * d))
-    C[..., 0, 0] = 1.0
-    C[..., 1, 1] = 1.0
-    C[..., 1, n + 1 :: 2] = c
-    C[..., 2:n, 2:n] = np.einsum("...ca,...eb->...abce", B, B).reshape(lead + (d * d, d * d))
-    C[..., n::2, n::2] = Bt
-    C[..., n::2, 2:n] = (Bt[..., :, :, None] * c[..., None, None, :]).reshape(lead + (d, d * d))
-    C[..., n + 1 :: 2, n + 1 :: 2] = Bt
-    return C
+    R = np.zeros(B.shape[:-2] + (d + 2, d + 2))
+    R[..., :d, :d] = B
+    R[..., :d, d + 1] = c
+    R[..., d:, d:] = _EYE2
+    return R
+
+
+def _time_basis(times, t0):
+    """``[1, tc^2, tc, -tc]`` with ``tc = t - t0``, ``(4, T)``."""
+    tc = times - t0
+    return np.stack([np.ones_like(tc), tc * tc, tc, -tc])
 
 
 def _gmr_coefficients(B, c):
@@ -130,22 +143,76 @@ def _gmr_coefficients(B, c):
     return C
 
 
-def _time_basis(times):
-    """The middle ``t0`` of the stamps and ``[1, tc, tc^2]`` with ``tc = t - t0``, ``(3, T)``."""
-    t0 = 0.5 * (times[0] + times[-1])
-    tc = times - t0
-    return t0, np.stack([np.ones_like(tc), tc, tc * tc])
+def _static_moments(L, x, bs, log_weights, basis, return_cov):
+    """GMR on time of one Gaussian per component and query (static frames and weights).
+
+    ``L``: the LDL factors of the conditional precisions; ``x = [v, u]`` ``(d, 2, K, Q)``,
+    the conditional means being ``u - v tc``; ``bs = [s, b]`` ``(2, K, Q)``, the time marginals'
+    precisions and ``b = s (mean - t0)``. Every moment is a sum over components of the
+    responsibilities times a polynomial in time: one matrix product per query for all steps.
+    """
+    d, _, K, Q = x.shape
+    T = basis.shape[1]
+    # log r_k(t) = log π_k + (log s_k - b_k^2 / s_k) / 2 - s_k tc^2 / 2 + b_k tc.
+    coef = np.empty((3, K, Q))
+    np.multiply(bs, _QUADRATIC_LINEAR, out=coef[1:])
+    s, b = bs
+    c = b * b
+    c /= s
+    log_s = np.log(s)
+    log_s -= c
+    log_s *= 0.5
+    np.add(log_s, log_weights, out=coef[0])
+    log_r = (coef.reshape(3, K * Q).T @ basis[:3]).reshape(K, Q, T)
+    log_r -= log_r.max(axis=0)
+    e = np.exp(log_r, out=log_r)
+    # Responsibilities times powers of -tc, (n, Q, T): [-tc r_k | r_k] for the mean and, for
+    # the covariance, [r_k r_l | -tc r_k r_l | tc^2 r_k r_l] over the pairs k < l.
+    first, second = _pairs(K)
+    n_pairs = first.size
+    powers = np.empty((2 * K + (3 * n_pairs if return_cov else 0), Q, T))
+    r = np.divide(e, e.sum(axis=0), out=powers[K : 2 * K])
+    np.multiply(r, basis[3], out=powers[:K])
+    # mean = sum_k r_k (u_k - v_k tc): [v, u] against [-tc r, r].
+    coef = x.reshape(d, 2 * K, Q).transpose(2, 1, 0)
+    mean = np.matmul(powers[: 2 * K].transpose(1, 2, 0), coef)  # (Q, T, d)
+    if not return_cov:
+        return mean, None
+    # The mixture's covariance without cancellation: sum_k r_k Σ_k plus, over the pairs k < l,
+    # r_k r_l (m_k - m_l)(m_k - m_l)^T, where m_k - m_l = du - tc dv is affine in time.
+    rr = powers[2 * K :].reshape(3, n_pairs, Q, T)
+    np.multiply(r[first], r[second], out=rr[0])
+    np.multiply(rr[0], basis[3], out=rr[1])
+    np.multiply(rr[1], basis[3], out=rr[2])
+    dv = x[:, 0, first] - x[:, 0, second]  # (d, n_pairs, Q)
+    du = x[:, 1, first] - x[:, 1, second]
+    blocks = np.empty((d, d, K + 3 * n_pairs, Q))
+    G.ldl_inv_soa(L, out=blocks[:, :, :K])
+    np.multiply(du[:, None], du[None], out=blocks[:, :, K : K + n_pairs])
+    cross = du[:, None] * dv[None]
+    np.add(cross, np.swapaxes(cross, 0, 1), out=blocks[:, :, K + n_pairs : K + 2 * n_pairs])
+    np.multiply(dv[:, None], dv[None], out=blocks[:, :, K + 2 * n_pairs :])
+    blocks = blocks.reshape(d * d, -1, Q).transpose(2, 1, 0)
+    cov = np.matmul(powers[K:].transpose(1, 2, 0), blocks)
+    return mean, cov.reshape(Q, T, d, d)
 
 
-def _fuse_product(moved, log_weights, time_basis, weights, return_cov):
+@functools.cache
+def _pairs(K):
+    """The pairs ``k < l`` of ``K`` components, as two index arrays."""
+    return np.triu_indices(K, 1)
+
+
+def _fuse_product(moved, log_weights, basis, weights, return_cov):
     """Weighted product over frames of moved components, then GMR on time (fusion="product").
 
     Parameters
     ----------
-    moved : ndarray of shape (P, E, Q, S, K)
-        Parameters θ of the components moved by the frames (S = 1 for static frames).
+    moved : ndarray of shape (D, D+1, K, Q, S, P)
+        The blocks ``[Λ | η]`` of the components moved by the frames, entry by entry (S = 1
+        for static frames).
     log_weights : ndarray of shape (K,)
-    time_basis : tuple
+    basis : ndarray of shape (4, T)
         :func:`_time_basis` of the time stamps.
     weights : ndarray of shape (S_w, P) or None
         Precision scales of the frames, static (S_w = 1) or per step.
@@ -154,87 +221,64 @@ def _fuse_product(moved, log_weights, time_basis, weights, return_cov):
     Returns
     -------
     mean : ndarray of shape (Q, T, d)
-        (A view; the caller copies it into its output.)
     cov : ndarray of shape (Q, T, d, d) or None
     """
-    P, E, Q, S, K = moved.shape
-    d = math.isqrt(E - 1) - 1  # E = 2 + d * d + 2 * d
-    n = 2 + d * d
-    t0, basis = time_basis
+    D, D1, K, Q, S, P = moved.shape
+    d = D - 1
     T = basis.shape[1]
     if S == 1:
-        flat = moved.reshape(P, E * Q * K)
-        fused = flat.sum(axis=0)[:, None] if weights is None else flat.T @ weights.T
-        fused = fused.reshape(E, Q, K, -1)
+        # One matrix product: every entry of every component, weighted over frames.
+        w = np.ones((P, 1)) if weights is None else weights.T
+        fused = (moved.reshape(-1, P) @ w).reshape(D, D1, K, Q, -1)
     else:
         w = np.ones((1, P)) if weights is None else weights
-        fused = np.einsum("peqtk,tp->eqkt", moved, np.broadcast_to(w, (S, P)))
+        fused = np.einsum("...tp,tp->...t", moved, np.broadcast_to(w, (S, P)))
     static = fused.shape[-1] == 1
     if static:
-        fused = fused[..., 0]  # (E, Q, K): one Gaussian per component and query
-    L = G.ldl_soa(fused[2:n].reshape((d, d) + fused.shape[1:]), "product precision")
-    rhs = fused[n:].reshape((d, 2) + fused.shape[1:])  # rhs[a] = (η_x[a], Λ_xt[a])
-    x = G.ldl_solve_soa(L, rhs)
-    u, v = x[:, 0], x[:, 1]  # Λ_xx^{-1} η_x and Λ_xx^{-1} Λ_xt, (d, Q, K[, T])
-    lam_xt = rhs[:, 1]
-    schur = fused[0] - (lam_xt * v).sum(axis=0)  # precision of the time marginal
-    if not (schur > 0).all():
+        fused = fused[..., 0]  # (D, D+1, K, Q): one Gaussian per component and query
+    L = G.ldl_soa(fused[:d, :d], "product precision")
+    x = G.ldl_solve_soa(L, fused[:d, d:])  # [v, u] = Λ_xx^{-1} [Λ_xt, η_x], (d, 2, K, Q[, T])
+    lam_xt = fused[:d, d]
+    bs = fused[d, d:] - (lam_xt[:, None] * x).sum(axis=0)  # [s, b]
+    if not bs[0].min() > 0:
         raise ValueError(
             "a product precision matrix is not symmetric positive definite; increase reg_covar, "
             "or check for duplicated or constant features."
         )
-    mu = fused[1] - (lam_xt * u).sum(axis=0)
-    mu /= schur  # the time mean of every component, (Q, K[, T])
+    lw = log_weights.reshape((K,) + (1,) * (bs.ndim - 2))
     if static:
-        # Time measured from the middle of the stamps (tc) keeps the quadratic below well scaled:
-        # log r_k(t) = c - s/2 (tc - mu)^2 is a quadratic in tc, one matrix product for all steps.
-        mu -= t0
-        u = u - v * t0  # the conditional mean of component k is u_k - v_k * tc
-        tt = basis[1]
-        c = log_weights + 0.5 * np.log(schur)
-        hs = 0.5 * schur
-        coef = np.empty((Q, K, 3))
-        coef[..., 0] = c - hs * mu * mu
-        coef[..., 1] = 2.0 * hs * mu
-        coef[..., 2] = -hs
-        log_r = (coef.reshape(Q * K, 3) @ basis).reshape(Q, K, T)
-    else:
-        # One Gaussian per component and step: element-wise, in place where possible.
-        tt = basis[1] + t0  # the time stamps; the conditional mean is u_k - v_k * t
-        z2 = np.subtract(tt, mu, out=mu)
-        z2 *= z2
-        z2 *= schur
-        log_r = np.log(schur)
-        log_r -= z2
-        log_r *= 0.5
-        log_r += log_weights[:, None]
-    log_r -= log_r.max(axis=1, keepdims=True)
-    e = np.exp(log_r, out=log_r)  # unnormalised responsibilities (Q, K, T)
-    den = e.sum(axis=1)
-    if static:
-        uv = np.concatenate([u, v]).transpose(1, 0, 2)  # (Q, 2d, K)
-        num = np.matmul(uv, e)  # (Q, 2d, T)
-        mean = ((num[:, :d] - tt * num[:, d:]) / den[:, None]).transpose(1, 0, 2)  # (d, Q, T)
-    else:
-        mean = np.empty((d, Q, T))
-        for a in range(d):
-            m = v[a] * tt
-            np.subtract(u[a], m, out=m)
-            m *= e
-            np.divide(m.sum(axis=1), den, out=mean[a])
+        return _static_moments(L, x, bs, lw, basis, return_cov)
+    # One Gaussian per component and step: element-wise, in place where possible.
+    schur, mu = bs
+    mu /= schur  # the time mean of every component (from t0), (K, Q, T)
+    tc = basis[2]
+    z2 = np.subtract(tc, mu, out=mu)
+    z2 *= z2
+    z2 *= schur
+    log_r = np.log(schur)
+    log_r -= z2
+    log_r *= 0.5
+    log_r += lw
+    log_r -= log_r.max(axis=0)
+    e = np.exp(log_r, out=log_r)  # unnormalised responsibilities (K, Q, T)
+    den = e.sum(axis=0)
+    v, u = x[:, 0], x[:, 1]
+    m = u - v * tc  # (d, K, Q, T)
+    m *= e
+    mean = m.sum(axis=1)
+    mean /= den
+    mean = mean.transpose(1, 2, 0)
     cov = None
     if return_cov:
-        cov_k = G.ldl_inv_soa(L)  # (d, d, Q, K[, T])
-        if static:
-            u, v, cov_k = u[..., None], v[..., None], cov_k[..., None]
-        r = e / den[:, None]
-        dev = (u - v * tt) - mean[:, :, None]  # (d, Q, K, T)
+        cov_k = G.ldl_inv_soa(L)  # (d, d, K, Q, T)
+        r = e / den
+        dev = (u - v * tc) - mean.transpose(2, 0, 1)[:, None]  # (d, K, Q, T)
         cov = np.empty((Q, T, d, d))
         for a in range(d):
             for b in range(a + 1):
-                cov[:, :, a, b] = (r * (cov_k[a, b] + dev[a] * dev[b])).sum(axis=1)
+                cov[:, :, a, b] = (r * (cov_k[a, b] + dev[a] * dev[b])).sum(axis=0)
                 cov[:, :, b, a] = cov[:, :, a, b]
-    return mean.transpose(1, 2, 0), cov
+    return mean, cov
 
 
 def _fuse_gmr(moved, weights, return_cov):
@@ -294,40 +338,42 @@ class ProductFusion:
     """``fusion="product"``: product of the moved components over frames, then GMR on time."""
 
     def prepare(self, weights, means, covariances, reg_covar, times):
-        """The component parameters θ in every frame and the time basis of ``times``."""
+        """The blocks ``[Λ | η]`` of the components in every frame and the time basis."""
         precisions = G.symmetrize(G.inv_spd(covariances))
-        t0, basis = _time_basis(times)
+        # Time measured from the middle of the stamps keeps the quadratics in time well scaled.
+        t0 = 0.5 * float(times[0] + times[-1])
         return {
             "log_weights": np.log(weights),
-            "theta": _product_parameters(precisions, means),
-            "t0": float(t0),
-            "basis": basis,
+            "blocks": _product_parameters(precisions, means, t0),
+            "t0": t0,
+            "basis": _time_basis(times, t0),
         }
 
     def at_times(self, state, weights, means, covariances, reg_covar, times):
         """``state`` for other time stamps (only the time basis changes)."""
-        t0, basis = _time_basis(times)
-        return {**state, "t0": float(t0), "basis": basis}
+        return {**state, "basis": _time_basis(times, state["t0"])}
 
     def repeat(self, state, moved, n):
         """``state`` and ``moved`` for the time stamps repeated ``n`` times (a batch of ``n``
         weightings fused in one call, e.g. the γ grid)."""
-        if moved.shape[3] > 1:
-            moved = np.tile(moved, (1, 1, 1, n, 1))
+        if moved.shape[4] > 1:
+            moved = np.tile(moved, (1, 1, 1, 1, n, 1))
         return {**state, "basis": np.tile(state["basis"], (1, n))}, moved
 
     def move(self, state, B, c):
-        """θ moved by the frames' inverses ``(Q, S, P, ...)``, ``(P, E, Q, S, K)``."""
-        C = _product_coefficients(B.transpose(2, 0, 1, 3, 4), c.transpose(2, 0, 1, 3))
-        P, Q, S, E = C.shape[:4]
-        moved = np.matmul(C.reshape(P, Q * S * E, E), state["theta"])
-        # Each entry contiguous over queries, steps and components.
-        return np.ascontiguousarray(moved.reshape(P, Q, S, E, -1).transpose(0, 3, 1, 2, 4))
+        """``[Λ | η]`` moved by frame inverses ``(Q, S, P, ...)``: ``(D, D+1, K, Q, S, P)``."""
+        R = _homogeneous(B, c)  # (Q, S, P, D+1, D+1)
+        Q, S, P, D1 = R.shape[:4]
+        D = D1 - 1
+        # Rows of all components stacked: G R in one product per frame, then H^T (G R).
+        right = (state["blocks"] @ R).reshape(Q, S, P, D, -1)  # (..., D, K * (D+1))
+        moved = (np.swapaxes(R[..., :D, :D], -1, -2) @ right).reshape(Q, S, P, D, -1, D1)
+        # Entry by entry, each contiguous over components, queries, steps and frames.
+        return np.ascontiguousarray(moved.transpose(3, 5, 4, 0, 1, 2))
 
     def fuse(self, state, moved, weights, return_cov):
         """Means ``(Q, T, d)`` and covariances of the weighted product, conditioned on time."""
-        basis = (state["t0"], state["basis"])
-        return _fuse_product(moved, state["log_weights"], basis, weights, return_cov)
+        return _fuse_product(moved, state["log_weights"], state["basis"], weights, return_cov)
 
     def doubles_per_query(self, K, P, D, T, per_step, moving):
         """Doubles of the temporaries of one query (sizes the chunks of ``predict``)."""

@@ -174,7 +174,7 @@ def ldl_soa(M, name="covariance"):
         pivot = M[j, j]
         for k in range(j):
             pivot = pivot - L[j][k] * LD[j][k]
-        if not (pivot > 0).all():
+        if not pivot.min() > 0:  # NaN fails too
             raise ValueError(
                 f"a {name} matrix is not symmetric positive definite; increase reg_covar, or "
                 "check for duplicated or constant features."
@@ -214,17 +214,23 @@ def ldl_solve_soa(factors, rhs, out=None):
             s = s - L[i][k] * x[k]
         x[i] = s
     for i in reversed(range(d)):
-        s = x[i] * inv_pivots[i]
-        for k in range(i + 1, d):
-            s = s - L[k][i] * out[k]
         if out is None:
+            s = x[i] * inv_pivots[i]
             out = np.empty((d,) + s.shape)
-        out[i] = s
+            out[i] = s
+            s = out[i]
+        else:
+            s = np.multiply(x[i], inv_pivots[i], out=out[i])
+        for k in range(i + 1, d):
+            s -= L[k][i] * out[k]
     return out
 
 
-def ldl_inv_soa(factors):
-    """Inverses ``(L D L^T)^{-1} = L^{-T} D^{-1} L^{-1}`` entry by entry, ``(d, d, ...)``."""
+def ldl_inv_soa(factors, out=None):
+    """Inverses ``(L D L^T)^{-1} = L^{-T} D^{-1} L^{-1}`` entry by entry, ``(d, d, ...)``.
+
+    ``out``: where to write them (a ``(d, d, ...)`` array, views welcome).
+    """
     L, inv_pivots = factors
     d = len(L)
     W = [[None] * i for i in range(d)]  # strictly lower entries of L^{-1} (unit diagonal)
@@ -234,17 +240,18 @@ def ldl_inv_soa(factors):
             for k in range(j + 1, i):
                 s = s - L[i][k] * W[k][j]
             W[i][j] = s
-
-    def w(k, i):
-        return 1.0 if k == i else W[k][i]
-
-    shape = np.broadcast_shapes(*(p.shape for p in inv_pivots))
-    out = np.empty((d, d) + shape)
+    # WD[k][i] = W[k][i] / D[k], once per entry; entry (i, j), i >= j, of the inverse is
+    # 1 / D[i] (i = j) or WD[i][j] (i > j), plus sum_{k > i} WD[k][i] W[k][j].
+    WD = [[W[k][i] * inv_pivots[k] for i in range(k)] for k in range(d)]
+    if out is None:
+        shape = np.broadcast_shapes(*(p.shape for p in inv_pivots))
+        out = np.empty((d, d) + shape)
     for i in range(d):
         for j in range(i + 1):
-            s = inv_pivots[i] * w(i, j)
+            s = inv_pivots[i] if i == j else WD[i][j]
             for k in range(i + 1, d):
-                s = s + W[k][i] * inv_pivots[k] * W[k][j]
+                s = s + WD[k][i] * W[k][j]
             out[i, j] = s
-            out[j, i] = out[i, j]
+            if i != j:
+                out[j, i] = s
     return out

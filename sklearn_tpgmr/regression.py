@@ -21,11 +21,12 @@ from sklearn.utils.validation import check_is_fitted
 from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
 from ._criteria import TPGMMCriteriaMixin
 from ._docstrings import fill_doc
-from ._fusion import FUSIONS, checked_inverse, frame_maps
+from ._fusion import FUSIONS, checked_inverse, frame_maps, homogeneous_row
 from ._gamma_search import tune_gamma
 from ._pose_model import pose_kernel, pose_relevance_covariances
 from ._sampling import TrajectorySamplingMixin
 from ._validation import (
+    MAX_ABS_VALUE,
     MAX_FRAME_CONDITION,
     N_JOBS,
     Integers,
@@ -297,13 +298,14 @@ class TPGMR(
             and frames.shape[-3:] == (P, d + 1, d + 1)
             and (frames.ndim == 4 or (frames.ndim == 5 and frames.shape[1] in (1, n_steps)))
             and frames.size > 0
+            # Finite and within the magnitudes check_frames allows (NaN fails the comparison),
+            # with exact homogeneous last rows.
+            and np.abs(frames).max() <= MAX_ABS_VALUE
+            and not (frames[..., d, :] != homogeneous_row(d)).any()
         ):
-            unit = np.zeros(d + 1)
-            unit[d] = 1.0
-            if np.isfinite(frames).all() and np.abs(frames[..., d, :] - unit).max() <= 1e-12:
-                inverse = checked_inverse(frames, 1e-1 * MAX_FRAME_CONDITION)
-                if inverse is not None:
-                    return frames, inverse
+            inverse = checked_inverse(frames, 1e-1 * MAX_FRAME_CONDITION)
+            if inverse is not None:
+                return frames, inverse
         frames = check_frames(frames, n_steps=n_steps, n_features=d, n_frames=P)
         return frames, None
 
@@ -336,7 +338,8 @@ class TPGMR(
             are ``(..., n_features - 1, n_features - 1)``, in the tangent space at the predicted
             pose (body-frame rotation vectors in place of the quaternion columns).
         """
-        check_is_fitted(self, "_reproduction_")
+        if not hasattr(self, "_reproduction_"):
+            check_is_fitted(self, "_reproduction_")  # raises NotFittedError
         if self.fusion != getattr(self, "_fitted_fusion_", self.fusion):
             raise NotFittedError(
                 f"This {type(self).__name__} was fitted with fusion={self._fitted_fusion_!r}, and "
