@@ -34,6 +34,23 @@ def _describe(kind):
     }[kind]
 
 
+def _unit(q):
+    return np.abs(np.linalg.norm(q, axis=-1) - 1.0) <= _UNIT_TOL
+
+
+def _check_unit(Y, orientation, kind, name):
+    """An error naming ``name`` unless the quaternion columns hold unit quaternions."""
+    bad = ~_unit(Y[..., orientation])
+    if bad.any():
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(
+            f"{name} of {Y.shape[-1]} columns are read as {_describe(kind)}, but its columns "
+            f"{orientation.start}-{orientation.stop - 1} are not unit quaternions: norm "
+            f"{np.linalg.norm(Y[where + (orientation,)]):.6g} at index {where}. Pass state= to "
+            "say which layout it has (trajectories without a hand column have no grab or place)."
+        )
+
+
 def _check_layout(Y, state, name):
     """The layout of ``Y`` (..., n_steps, width) given the declared ``state``; errors name it."""
     if state not in (None, "rotvec", "quaternion"):
@@ -54,17 +71,8 @@ def _check_layout(Y, state, name):
         raise ValueError(f"{name} must be finite; found NaN or inf.")
     position, orientation, held = _LAYOUTS[kind]
     if held == "quat":
-        norm = np.linalg.norm(Y[..., orientation], axis=-1)
-        bad = np.abs(norm - 1.0) > _UNIT_TOL
-        if bad.any():
-            where = tuple(int(i) for i in np.argwhere(bad)[0])
-            raise ValueError(
-                f"{name} of {width} columns are read as {_describe(kind)}, but its columns "
-                f"{orientation.start}-{orientation.stop - 1} are not unit quaternions: norm "
-                f"{norm[where]:.6g} at index {where}. Pass state= to say which layout it has "
-                "(trajectories without a hand column have no grab or place)."
-            )
-    elif state is None and np.all(np.abs(np.linalg.norm(Y[..., 3:7], axis=-1) - 1.0) <= _UNIT_TOL):
+        _check_unit(Y, orientation, kind, name)
+    elif state is None and np.all(_unit(Y[..., 3:7])):
         # Seven columns whose last four are unit quaternions everywhere: most likely a
         # quaternion state without its hand column, which has no grab or place to find.
         raise ValueError(

@@ -134,9 +134,16 @@ def read_object_poses(path):
     return poses, objects
 
 
-def _oriented(poses):
-    """Whether the object poses include orientations (the quaternion columns)."""
-    return all(q is not None for objs in poses.values() for _, q in objs.values())
+def _oriented(poses, note=False):
+    """Whether the object poses include orientations (the quaternion columns); with ``note``,
+    say so when they do not (a pose model then learns orientations in the world frame)."""
+    oriented = all(q is not None for objs in poses.values() for _, q in objs.values())
+    if note and not oriented:
+        _say(
+            "[fit] note: --objects has no qx,qy,qz,qw columns: the frames do not turn the "
+            "orientation, which is learnt in the world frame"
+        )
+    return oriented
 
 
 def _frames(adapter, poses, names, objects):
@@ -214,9 +221,20 @@ def _leave_one_out(model, recordings, frames, units):
             )
 
 
+def _write_model(model, out):
+    """``dump`` to a temporary name, moved into place when complete."""
+    from .persistence import dump
+
+    tmp = out.with_name(f".{out.name}.tmp")
+    try:
+        dump(model, tmp)
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def run_fit(args):
     from .compose import TransformedTrajectoryRegressor
-    from .persistence import dump
 
     start = time.perf_counter()
     out = Path(args.out)
@@ -235,12 +253,7 @@ def run_fit(args):
     adapter = _adapter(args)
     recordings = [found[n] for n in names]
     frames = _frames(adapter, poses, names, objects)
-    oriented = _oriented(poses)
-    if args.state == "quaternion" and not oriented:
-        _say(
-            "[fit] note: --objects has no qx,qy,qz,qw columns: the frames do not turn the "
-            "orientation, which is learnt in the world frame"
-        )
+    oriented = _oriented(poses, note=args.state == "quaternion")
     model = TransformedTrajectoryRegressor(regressor, adapter)
     _say(f"[fit] fitting {_METHODS[args.method]} (K = {args.n_components}) ...")
     model.fit(recordings, frames)
@@ -248,12 +261,7 @@ def run_fit(args):
     model.frames_oriented_ = oriented  # predict then needs the new objects' orientations
     if args.loo:
         _leave_one_out(model, recordings, frames, args.units)
-    tmp = out.with_name(f".{out.name}.tmp")
-    try:
-        dump(model, tmp)
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    _write_model(model, out)
     held = "quaternions" if args.state == "quaternion" else "rotation vectors"
     print(
         f"Model: {out}  ({_METHODS[args.method]}, {len(names)} recordings, frames "
@@ -331,6 +339,21 @@ def _move_into_place(tmp, out):
     shutil.move(tmp, out)
 
 
+def _new_object_poses(model, path):
+    """The new object poses of ``path``, checked against what the model was fitted on."""
+    poses, given = read_object_poses(path)
+    extra = [o for o in given if o not in model.frame_names_]
+    if extra:
+        raise UsageError(f"--objects: the model knows no object {', '.join(extra)}.")
+    if getattr(model, "frames_oriented_", False) and not _oriented(poses):
+        # Identity frames would silently hold every object at the world's orientation.
+        raise UsageError(
+            f"--objects: {path} has no qx,qy,qz,qw columns, but the model was fitted on object "
+            "orientations; give the new objects' orientations too."
+        )
+    return poses
+
+
 def run_predict(args):
     start = time.perf_counter()
     out = Path(args.out)
@@ -340,16 +363,7 @@ def run_predict(args):
         _start(args.start)  # checked before any work
     model = _load_model(args.model)
     objects = model.frame_names_
-    poses, given = read_object_poses(args.objects)
-    extra = [o for o in given if o not in objects]
-    if extra:
-        raise UsageError(f"--objects: the model knows no object {', '.join(extra)}.")
-    if getattr(model, "frames_oriented_", False) and not _oriented(poses):
-        # Identity frames would silently hold every object at the world's orientation.
-        raise UsageError(
-            f"--objects: {args.objects} has no qx,qy,qz,qw columns, but the model was fitted on "
-            "object orientations; give the new objects' orientations too."
-        )
+    poses = _new_object_poses(model, args.objects)
     adapter = model.transformer_
     adapter.set_params(
         hand_output=args.hand_output,

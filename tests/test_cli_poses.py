@@ -171,3 +171,20 @@ def test_fit_without_object_orientations_says_the_frames_do_not_turn_it(
     assert main(args) == 0
     assert "the frames do not turn the orientation" in capsys.readouterr().err
     assert load(model).frames_oriented_ is False
+
+
+def test_predict_from_the_current_pose_blends_the_orientation_too(tmp_path, fit_args, capsys):
+    args, model = fit_args
+    assert main(args) == 0
+    new = make_pick(yaws=[20.0], n_steps=N_STEPS, random_state=6)
+    _write_objects(tmp_path / "new.csv", ["here"], new)
+    here = Rotation.from_euler("xz", [170.0, 40.0], degrees=True)
+    start = [0.05, 0.4, 0.35, *here.as_quat().tolist()]
+    out = tmp_path / "replay"
+    cmd = ["predict", str(model), "--objects", str(tmp_path / "new.csv"), "--out", str(out)]
+    cmd += ["--start", ",".join(map(repr, start)), "--no-preview"]
+    assert main(cmd) == 0, capsys.readouterr().err
+    pose = read_recording(out / "here.csv")
+    np.testing.assert_allclose(pose[0, 1:4], start[:3], atol=1e-6)
+    assert (here.inv() * Rotation.from_quat(pose[0, 4:8])).magnitude() < 1e-7
+    np.testing.assert_allclose(np.linalg.norm(pose[:, 4:8], axis=-1), 1.0, atol=1e-8)
