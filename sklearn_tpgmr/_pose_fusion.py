@@ -22,7 +22,6 @@ import numpy as np
 
 from . import _gaussian as G
 from .manifold import (
-    FRECHET_TOL,
     _exp_soa,
     _frechet_mean_soa,
     _half_matrix_soa,
@@ -30,6 +29,7 @@ from .manifold import (
     _relative_soa,
     _rotate_half_soa,
     _rotvec_soa,
+    _steps_converged,
     continuous_sign,
     log_map,
     quat_multiply,
@@ -40,6 +40,8 @@ _LOG_2PI = np.log(2.0 * np.pi)
 _MAX_ITER = 20
 # Steps (radians) above which the product's Newton matrix is rebuilt at the next iterate.
 _REBUILD = 1e-3
+# Elements per entry array of the GMR on the manifold (cache-sized; see PoseProductFusion.fuse).
+GMR_ELEMENTS = 2**15
 
 
 def _rotate_block(M, R):
@@ -86,7 +88,10 @@ def manifold_product(mean_e, mean_q, prec, weights=None, *, return_cov=True):
     L = _soa(prec, lead, (a + 3, a + 3))
     if weights is not None:
         L *= _soa(weights, lead)
-    mu_e, mu_q, cov = product_soa(_soa(mean_e, lead, (a,)), _soa(mean_q, lead, (4,)), L, return_cov)
+    blocks = L[:a, :a], L[:a, a:], L[a:, a:]
+    mu_e, mu_q, cov = product_soa(
+        _soa(mean_e, lead, (a,)), _soa(mean_q, lead, (4,)), *blocks, return_cov=return_cov
+    )
     batch = lead[:-1]
     mu_e = np.moveaxis(mu_e, 0, -1).reshape(batch + (a,))
     mu_q = np.moveaxis(mu_q, 0, -1).reshape(batch + (4,))
@@ -95,9 +100,11 @@ def manifold_product(mean_e, mean_q, prec, weights=None, *, return_cov=True):
     return mu_e, mu_q, cov
 
 
-def product_soa(me, mq, L, return_cov=True):
-    """:func:`manifold_product` on entries-first arrays: means ``(a, P, N)``, ``(4, P, N)`` and
-    weighted precisions ``(D, D, P, N)``; returns ``(a, N)``, ``(4, N)`` and ``(D, D, N)``.
+def product_soa(me, mq, L_ee, L_eo, L_oo, return_cov=True):
+    """:func:`manifold_product` on entries-first arrays: means ``(a, P, ...)``, ``(4, P, ...)``
+    and the blocks of the weighted precisions ``(a, a, P, ...)``, ``(a, 3, P, ...)``,
+    ``(3, 3, P, ...)`` (batch axes ``...`` broadcast); returns ``(a, ...)``, ``(4, ...)`` and
+    ``(D, D, ...)``.
 
     The Euclidean block enters the fixed point of Gauss-Newton linearly (its transport is the
     identity), so it is eliminated exactly: at every orientation estimate the Euclidean mean is
@@ -108,7 +115,7 @@ def product_soa(me, mq, L, return_cov=True):
     once they are small (it only sets the rate).
     """
     a, P = me.shape[0], me.shape[1]
-    L_ee, L_eo, L_oe, L_oo = L[:a, :a], L[:a, a:], L[a:, :a], L[a:, a:]
+    L_oe = np.swapaxes(L_eo, 0, 1)
     F = G.ldl_soa(L_ee.sum(axis=2), "product precision")
     mu0 = G.ldl_solve_soa(F, (L_ee * me[None]).sum(axis=(1, 2)))  # the Euclidean product
     Gq = G.ldl_solve_soa(F, L_eo)  # (a, 3, P, N)
@@ -118,23 +125,25 @@ def product_soa(me, mq, L, return_cov=True):
         B[:, :, p, p] += L_oo[:, :, p]
     # Start at the factor with the most precise orientation (weighted): the product is near it,
     # and from a factor far from the answer (up to half a turn) Gauss-Newton can stall elsewhere.
-    start = np.argmax(_det3_soa(L_oo), axis=0)[None, None]
-    mu = np.take_along_axis(mq, start, axis=1)[:, 0]
-    rebuild = True
+    start = np.broadcast_to(np.argmax(_det3_soa(L_oo), axis=0), mq.shape[2:])
+    mu = np.take_along_axis(mq, start[None, None], axis=1)[:, 0]
+    rebuild, previous = True, None
     for _ in range(_MAX_ITER):
         r = _relative_soa(mu[:, None], mq)  # (4, P, N), w >= 0
         u = _rotvec_soa(r)[0]
-        v = avec + (B * u[None, :, None]).sum(axis=(1, 3))
+        v = avec.copy()
+        for q in range(P):  # v_p = a_p + Σ_q B_pq u_q
+            for j in range(3):
+                v += B[:, j, :, q] * u[j, q]
         eta = _rotate_half_soa(r, v).sum(axis=1)
         if rebuild:
-            S = _schur(B, _half_matrix_soa(r))
-            SF = G.ldl_soa(S, "product precision")
+            SF = G.ldl_soa(_schur(B, _half_matrix_soa(r)), "product precision")
         step = G.ldl_solve_soa(SF, eta)
         mu = _qmul_soa(mu, _exp_soa(step))
         largest = np.abs(step).max(initial=0.0)
-        if not largest > FRECHET_TOL:
+        if _steps_converged(largest, previous):
             break
-        rebuild = largest > _REBUILD
+        rebuild, previous = largest > _REBUILD, largest
     r = _relative_soa(mu[:, None], mq)
     u = _rotvec_soa(r)[0]
     mu_e = mu0 + (Gq * u[None]).sum(axis=(1, 2))
@@ -145,7 +154,7 @@ def product_soa(me, mq, L, return_cov=True):
     cov_oo = G.ldl_inv_soa(G.ldl_soa(_schur(B, R), "product precision"))
     H = (Gq[:, None] * R[None]).sum(axis=(2, 3))  # Λ_ee⁻¹ Λ_eo, (a, 3, N)
     cov_eo = -(H[:, :, None] * cov_oo[None]).sum(axis=1)
-    cov = np.empty((a + 3, a + 3) + mu0.shape[1:])
+    cov = np.empty((a + 3, a + 3) + mu.shape[1:])
     cov[:a, :a] = G.ldl_inv_soa(F) - (cov_eo[:, None] * H[None]).sum(axis=2)
     cov[:a, a:] = cov_eo
     cov[a:, :a] = np.swapaxes(cov_eo, 0, 1)
@@ -154,9 +163,9 @@ def product_soa(me, mq, L, return_cov=True):
 
 
 def _schur(B, R):
-    """``Σ_pq R_p B_pq R_qᵀ`` for ``B`` ``(3, 3, P, P, N)`` and ``R`` ``(3, 3, P, N)``."""
-    RB = (R[:, :, None, :, None] * B[None]).sum(axis=1)  # (3, 3, P, P, N)
-    return (RB[:, None] * R[None, :, :, None]).sum(axis=(2, 3, 4))
+    """``Σ_pq R_p B_pq R_qᵀ`` for ``B`` ``(3, 3, P, P, ...)`` and ``R`` ``(3, 3, P, ...)``."""
+    C = (R[:, :, None, :, None] * B[None]).sum(axis=(1, 3))  # Σ_p R_p B_pq: (3, 3, P, ...)
+    return (C[:, None] * R[None]).sum(axis=(2, 3))
 
 
 def _det3_soa(M):
@@ -266,8 +275,28 @@ class PoseProductFusion:
         """Canonical means ``(Q, T, e)``, ``(Q, T, 4)`` and covariances of the reproduction."""
         moved_e, moved_q, prec = moved
         w = None if weights is None else weights[None, :, None, :]  # (1, S_w, 1, P)
-        mu_e, mu_q, cov = manifold_product(moved_e, moved_q, prec, w)
-        return manifold_gmr(state["log_weights"], mu_e, mu_q, cov, state["times"], return_cov)
+        mu_e, mu_q, cov = manifold_product(moved_e, moved_q, prec, w)  # (Q, S, K, ...)
+        # The products are few (K per query and frame step): one call for the whole chunk. GMR
+        # then runs on sub-chunks of queries whose (K, queries x steps) arrays stay cache-sized.
+        times = state["times"]
+        step = max(1, GMR_ELEMENTS // (mu_e.shape[-2] * times.shape[0]))
+        parts = [
+            manifold_gmr(
+                state["log_weights"],
+                *(x[i : i + step] for x in (mu_e, mu_q, cov)),
+                times,
+                return_cov,
+            )
+            for i in range(0, mu_e.shape[0], step)
+        ]
+        if len(parts) == 1:
+            return parts[0]
+        out_e, out_q, out_cov = zip(*parts, strict=True)
+        return (
+            np.concatenate(out_e),
+            np.concatenate(out_q),
+            np.concatenate(out_cov) if return_cov else None,
+        )
 
 
 class PoseGMRFusion:
@@ -281,28 +310,87 @@ class PoseGMRFusion:
         return m_e, m_q, G.symmetrize(G.inv_spd(cov, "frame GMR covariance"))
 
     def prepare(self, layout, weights, means_e, means_q, covariances, reg_covar, times):
-        """The frames' GMR outputs at ``times`` (with ``reg_covar``'s spatial part added)."""
+        """The frames' GMR outputs at ``times`` (with ``reg_covar``'s spatial part added), also
+        laid out for the matrix products of :meth:`move`: entries first, steps last."""
         m_e, m_q, prec = self._table(
             layout, weights, means_e, means_q, covariances, reg_covar, times
         )
-        return {"means_e": m_e, "means_q": m_q, "precisions": prec}
+        P, T, a = m_e.shape
+        return {
+            "means_e": m_e,
+            "means_q": m_q,
+            "precisions": prec,
+            "me": np.ascontiguousarray(np.swapaxes(m_e, 1, 2)),  # (P, a, T)
+            "mq": np.ascontiguousarray(np.swapaxes(m_q, 1, 2)),  # (P, 4, T)
+            "ee": np.ascontiguousarray(prec[..., :a, :a].reshape(P, T, a * a).swapaxes(1, 2)),
+            "eo": np.ascontiguousarray(np.moveaxis(prec[..., :a, a:], 1, -1)).reshape(P, a, 3 * T),
+            "oo": np.moveaxis(prec[..., a:, a:], (0, 1), (-2, -1))[:, :, :, None],  # (3,3,P,1,T)
+        }
 
     def at_times(self, state, layout, weights, means_e, means_q, covariances, reg_covar, times):
         """``state`` for other time stamps (the frames' GMR outputs there)."""
         return self.prepare(layout, weights, means_e, means_q, covariances, reg_covar, times)
 
     def move(self, state, A, b, qA):
-        """Each frame's per-step output moved by frames ``(Q, S, P, ...)``: ``(Q, T, P, ...)``."""
-        m_e = np.swapaxes(state["means_e"], 0, 1)  # (T, P, e)
-        moved_e = np.einsum("...ij,...j->...i", A, m_e) + b
-        moved_q = quat_multiply(qA, np.swapaxes(state["means_q"], 0, 1))
-        prec = _move_precision(np.swapaxes(state["precisions"], 0, 1), A, with_time=False)
-        return moved_e, moved_q, prec
+        """Each frame's per-step output moved by frames ``(Q, S, P, ...)``: entries-first means
+        ``(a, P, Q, T)``, ``(4, P, Q, T)`` and precision blocks (see :func:`product_soa`).
+
+        Static frames (``S = 1``) move every step with the same matrices: the moved precisions
+        ``Bᵀ Λ B`` (``B = A⁻¹``) are ``(B ⊗ B)ᵀ vec Λ``, one matrix product per query and frame
+        over all steps, and so are the means.
+        """
+        Q, S, P, a = A.shape[:4]
+        T = state["me"].shape[-1]
+        if S > 1:  # moving frames: per step
+            m_e = np.swapaxes(state["means_e"], 0, 1)  # (T, P, e)
+            lead = (Q, T, P)
+            prec = _move_precision(np.swapaxes(state["precisions"], 0, 1), A, with_time=False)
+            L = _soa(prec, lead, (a + 3, a + 3)).reshape((a + 3, a + 3, P, Q, T))
+            me = _soa(np.einsum("...ij,...j->...i", A, m_e) + b, lead, (a,))
+            mq = _soa(quat_multiply(qA, np.swapaxes(state["means_q"], 0, 1)), lead, (4,))
+            return (me.reshape(a, P, Q, T), mq.reshape(4, P, Q, T), L[:a, :a], L[:a, a:], L[a:, a:])
+        A, b, qA = A[:, 0], b[:, 0], qA[:, 0]  # (Q, P, ...)
+        B = np.linalg.inv(A)
+        kron = (B[..., :, None, :, None] * B[..., None, :, None, :]).reshape(Q, P, a * a, a * a)
+        ee = np.swapaxes(kron, -1, -2) @ state["ee"]  # (Q, P, a * a, T)
+        eo = np.swapaxes(B, -1, -2) @ state["eo"]  # (Q, P, a, 3 T)
+        me = A @ state["me"] + b[..., None]  # (Q, P, a, T)
+        mq = _left_matrix(qA) @ state["mq"]  # (Q, P, 4, T)
+        first = np.ascontiguousarray
+        return (
+            first(np.moveaxis(me, (0, 2), (2, 0))),
+            first(np.moveaxis(mq, (0, 2), (2, 0))),
+            first(np.moveaxis(ee.reshape(Q, P, a, a, T), (0, 1), (3, 2))),
+            first(np.moveaxis(eo.reshape(Q, P, a, 3, T), (0, 1), (3, 2))),
+            state["oo"],
+        )
 
     def fuse(self, state, moved, weights, return_cov):
         """Canonical means ``(Q, T, e)``, ``(Q, T, 4)`` and covariances of the product."""
-        w = None if weights is None else weights[None]  # (1, T or 1, P)
-        return manifold_product(*moved, w, return_cov=return_cov)
+        me, mq, L_ee, L_eo, L_oo = moved
+        if weights is not None:
+            w = np.swapaxes(weights, 0, 1)[:, None]  # (P, 1, T or 1)
+            L_ee, L_eo, L_oo = L_ee * w, L_eo * w, L_oo * w
+        mu_e, mu_q, cov = product_soa(me, mq, L_ee, L_eo, L_oo, return_cov)
+        return (
+            np.moveaxis(mu_e, 0, -1),
+            np.moveaxis(mu_q, 0, -1),
+            None if cov is None else np.moveaxis(cov, (0, 1), (-2, -1)),
+        )
+
+
+def _left_matrix(p):
+    """Matrices ``(..., 4, 4)`` of the left products ``q -> p ⊗ q`` (``(x, y, z, w)`` order)."""
+    x, y, z, w = np.moveaxis(p, -1, 0)
+    return np.stack(
+        [
+            np.stack([w, -z, y, x], -1),
+            np.stack([z, w, -x, y], -1),
+            np.stack([-y, x, w, z], -1),
+            np.stack([-x, -y, -z, w], -1),
+        ],
+        -2,
+    )
 
 
 def to_user(layout, mean_e, mean_q, cov):

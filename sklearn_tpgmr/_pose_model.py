@@ -149,11 +149,17 @@ class PoseKernel:
         return to_user(self.layout, *self.base.fuse(state, moved, weights, return_cov))
 
     def doubles_per_query(self, K, P, D, T, per_step, moving):
-        """A quarter of ``predict``'s chunk budget per query: the entry-by-entry algebra of
-        :mod:`~sklearn_tpgmr._pose_fusion` runs fastest on entry arrays of about 32k elements
-        (measured: chunks of ~32 queries of 200 steps for ``"product"``, ~16 for ``"gmr"``)."""
-        points = K if self.base is POSE_FUSIONS["product"] else 5 * P
-        return 4 * T * points
+        """What one query counts against ``predict``'s chunk budget (2**17).
+
+        The entry-by-entry algebra of :mod:`~sklearn_tpgmr._pose_fusion` runs fastest on entry
+        arrays of about 32k elements: ``"gmr"``'s products are per step (chunks of about 16
+        queries of 200 steps, measured); ``"product"``'s are per component (K per query, in
+        chunks of 256 queries, or per step with moving frames or per-step weights), its GMR
+        sub-chunked inside the kernel.
+        """
+        if self.base is POSE_FUSIONS["product"]:
+            return 4 * T * K if per_step else 512
+        return 20 * T * P
 
 
 def pose_kernel(fusion, estimator):

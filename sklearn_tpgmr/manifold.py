@@ -547,6 +547,7 @@ def _frechet_mean_soa(q, w, tol=FRECHET_TOL, max_iter=_MAX_ITER):
     """
     start = np.argmax(w, axis=0)[None, None]
     mu = np.take_along_axis(q, start, axis=1)  # (4, 1, ...)
+    previous = None
     for _ in range(max_iter):
         r = _relative_soa(mu, q)
         u, half, s = _rotvec_soa(r)
@@ -562,9 +563,26 @@ def _frechet_mean_soa(q, w, tol=FRECHET_TOL, max_iter=_MAX_ITER):
         H = [[(wbu[i] * u[j]).sum(axis=0) for j in range(i + 1)] for i in range(3)]
         step = _solve_sym3_soa(H, diag, grad)
         mu = _qmul_soa(mu[:, 0], _exp_soa(step))[:, None]
-        if not np.abs(step).max(initial=0.0) > tol:
+        largest = np.abs(step).max(initial=0.0)
+        if _steps_converged(largest, previous, tol):
             break
+        previous = largest
     return mu[:, 0]
+
+
+def _steps_converged(largest, previous, tol=FRECHET_TOL):
+    """The stopping rule of the batched Newton iterations, on the largest step (radians).
+
+    Stop when it is below ``tol``, or when the steps contract (ratio ``ρ`` to the previous
+    largest step at most 1/2) and the distance to the fixed point that this linear rate
+    implies, ``ρ / (1 - ρ)`` times the last step, is below ``tol``.
+    """
+    if not largest > tol:
+        return True
+    if previous is None:
+        return False
+    rho = largest / previous
+    return bool(rho <= 0.5 and largest * rho / (1.0 - rho) <= tol)
 
 
 def _solve_sym3_soa(H, diag, g):

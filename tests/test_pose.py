@@ -163,8 +163,9 @@ def test_single_identity_frame_equals_the_per_step_riemannian_gmm_gmr(pick, fusi
     assert np.abs(cov[0][:, out][:, :, out] - ref_cov).max() < 1e-8
 
 
-def test_moving_frames_held_still_give_the_static_prediction(pick):
-    model = TPGMR(n_components=3, orientation=3).fit(pick.X, pick.frames)
+@pytest.mark.parametrize("fusion", ["product", "gmr"])
+def test_moving_frames_held_still_give_the_static_prediction(pick, fusion):
+    model = TPGMR(n_components=3, orientation=3, fusion=fusion).fit(pick.X, pick.frames)
     query = pick.frames[:2]
     moving = np.repeat(query[:, None], pick.X.shape[1], axis=1)
     assert np.allclose(model.predict(moving), model.predict(query), rtol=0, atol=1e-10)
