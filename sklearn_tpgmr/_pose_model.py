@@ -8,6 +8,8 @@ log-likelihood, the frame relevance in tangent space, the tangent-space error of
 the position-only score.
 """
 
+import functools
+
 import numpy as np
 
 from ._pose_em import (
@@ -111,6 +113,11 @@ class PoseKernel:
     def __init__(self, fusion, layout):
         self.base = POSE_FUSIONS[fusion]
         self.layout = layout
+        # The entries of A in a quaternion row or column, which must be the identity's.
+        d = layout.n_features
+        self._quat_block = np.zeros((d, d), dtype=bool)
+        self._quat_block[layout.quat] = self._quat_block[:, layout.quat] = True
+        self._quat_identity = np.eye(d)[self._quat_block]
 
     def prepare(self, weights, means, covariances, reg_covar, times):
         """The base kernel's state from the user-layout model."""
@@ -127,9 +134,7 @@ class PoseKernel:
         layout = self.layout
         q, e = layout.quat, layout.eucl
         off = max(
-            np.abs(B[..., q[:, None], q] - np.eye(4)).max(initial=0.0),
-            np.abs(B[..., e[:, None], q]).max(initial=0.0),
-            np.abs(B[..., q[:, None], e]).max(initial=0.0),
+            np.abs(B[..., self._quat_block] - self._quat_identity).max(initial=0.0),
             np.abs(c[..., q]).max(initial=0.0),
         )
         if off > 1e-9:
@@ -164,7 +169,17 @@ class PoseKernel:
 
 def pose_kernel(fusion, estimator):
     """The pose kernel of ``fusion`` for a fitted estimator with ``orientation`` set."""
-    return PoseKernel(fusion, layout_of(estimator))
+    orientation = estimator.orientation
+    if np.ndim(orientation) == 1:
+        orientation = tuple(np.asarray(orientation).tolist())
+    return _pose_kernel(fusion, orientation, estimator.n_features_in_)
+
+
+@functools.lru_cache(maxsize=64, typed=True)
+def _pose_kernel(fusion, orientation, n_features):
+    # Kernels hold no data: one per layout, built (and its layout validated) once, not on every
+    # predict call (a tenth of a one-query prediction).
+    return PoseKernel(fusion, check_pose_layout(orientation, n_features))
 
 
 def pose_relevance_covariances(estimator, X, data, relevance_reg):

@@ -112,6 +112,17 @@ def test_geodesic_angle_and_polar_rotation(quats):
         polar_rotation(-np.eye(3))
 
 
+def test_polar_rotation_near_half_turns_and_the_identity():
+    """Shepperd's pivots: every component largest somewhere, half turns about each axis and
+    within 1e-9 of one, the identity and 1e-12 rad from it; batched over two axes."""
+    rng = np.random.default_rng(9)
+    base, q, _, _ = _near_half_turns(60, rng)
+    special = Rotation.from_rotvec(np.r_[np.pi * np.eye(3), [[0, 0, 0], [1e-12, 0, 0]]])
+    R = Rotation.from_quat(np.r_[q.as_quat(), base.as_quat(), special.as_quat()])
+    A = R.as_matrix().reshape(5, 25, 3, 3)
+    assert np.allclose(polar_rotation(A), canonical_sign(R.as_quat()).reshape(5, 25, 4), atol=1e-14)
+
+
 def _near_half_turns(n, rng):
     """Pairs (base, q) whose relative rotations are spread, tiny, or within 1e-9..1e-3 of π."""
     base = Rotation.random(n, random_state=rng.integers(1 << 30))

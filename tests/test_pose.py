@@ -209,6 +209,11 @@ def test_bad_pose_input_is_refused_with_the_argument_named(pick):
     model = TPGMR(n_components=3, orientation=3).fit(pick.X, pick.frames)
     with pytest.raises(ValueError, match="quaternion columns"):
         model.predict(frames)
+    for entry in [(0, 4), (5, 1), (6, 8)]:  # a position row, a quaternion row, an offset
+        coupled = pick.frames.copy()
+        coupled[(..., *entry)] = 0.25
+        with pytest.raises(ValueError, match=r"quaternion columns \[3, 4, 5, 6\]"):
+            model.predict(coupled)
     mirrored = pick.frames.copy()
     mirrored[..., 0, :3] *= -1.0
     with pytest.raises(ValueError, match="positive determinant"):
