@@ -8,6 +8,12 @@ the components' parameters), and every sum of the M-step (the counts ``Σ r``, t
 ``Σ r x`` and the second moments ``Σ r x xᵀ``) is ``resp @ Φᵀ``. An EM iteration is then two
 matrix products over the data, whatever the number of frames and components.
 
+Between the two, EM holds each component in each frame as its augmented second-moment matrix
+``A = [[1, μᵀ], [μ, E[x xᵀ] + reg]]`` (read from the sums by one gather): the covariance
+``Σ = E[x xᵀ] + reg - μ μᵀ`` is its Schur complement, so the Cholesky factor of ``A`` holds
+that of ``Σ`` in its lower block, and ``A^{-1} = [[1 + μᵀΛμ, -μᵀΛ], [-Λμ, Λ]]`` holds every
+coefficient of the log-density: one factorisation and one inverse of the factor per iteration.
+
 The coordinates are centred on the data's mean (per frame and dimension) before their products
 are taken: the second moments about that point then lose only the digits of the components' own
 spread against their distance from it (``eps · |μ - mean|²_Λ`` relative), a few in practice, and a
@@ -15,6 +21,8 @@ shift or a change of units of the data changes nothing. ``Φ`` is built once per
 at most ``_CACHE_DOUBLES`` doubles; larger data are worked through in cache-sized blocks of
 points whose rows are built again at each pass, so that memory stays bounded.
 """
+
+import functools
 
 import numpy as np
 
@@ -29,6 +37,50 @@ _CACHE_DOUBLES = 2**21
 _BLOCK_DOUBLES = 2**18
 # Added to every count, as PbDlib does (an empty component divides by it, not by zero).
 _COUNT_FLOOR = 10 * np.finfo(float).eps
+
+
+@functools.lru_cache(maxsize=16)
+def _layout(P, D):
+    """Where everything sits in ``Φ`` for ``P`` frames of ``D`` dimensions (read-only arrays).
+
+    ``left``, ``right``: the coordinates whose product each quadratic row holds; ``gather``:
+    the column of the sums ``resp @ Φᵀ`` behind each entry of the augmented matrices
+    ``(P, D + 1, D + 1)``; ``coef_map``: the log-density's coefficients on ``Φ`` as a linear map
+    of the entries of ``A^{-1}`` (``(P (D + 1)², C)``: ``-½ Λ_ii`` and ``-Λ_ij`` on the quadratic
+    rows, ``Λμ = -(A^{-1})_{i0}`` on the linear rows, ``-½ (1 + μᵀΛμ)`` per frame on the ones).
+    """
+    E = D + 1
+    iu, ju = np.triu_indices(D)
+    T = iu.size
+    n_quadratic = P * T
+    n_columns = n_quadratic + P * D + 1
+    frames = np.arange(P)[:, None]
+    left, right = (D * frames + iu).ravel(), (D * frames + ju).ravel()
+    row = np.empty((D, D), dtype=np.intp)
+    row[iu, ju] = row[ju, iu] = np.arange(T)
+    gather = np.empty((P, E, E), dtype=np.intp)
+    gather[:, 0, 0] = n_columns - 1
+    gather[:, 0, 1:] = gather[:, 1:, 0] = n_quadratic + D * frames + np.arange(D)
+    gather[:, 1:, 1:] = T * frames[:, :, None] + row
+    coef_map = np.zeros((P, E, E, n_columns))
+    p = np.arange(P)[:, None]
+    coef_map[p, 1 + iu, 1 + ju, T * p + np.arange(T)] = np.where(iu == ju, -0.5, -1.0)
+    coef_map[p, 1 + np.arange(D), 0, n_quadratic + D * p + np.arange(D)] = -1.0
+    coef_map[:, 0, 0, -1] = -0.5
+    out = {
+        "left": left,
+        "right": right,
+        "gather": gather,
+        "coef_map": coef_map.reshape(P * E * E, n_columns),
+        "n_quadratic": n_quadratic,
+        "n_columns": n_columns,
+        # -½ P D log 2π, and the ones of the A^{-1}[0, 0] = 1 + μᵀΛμ taken above.
+        "constant": 0.5 * P * (1.0 - D * _LOG_2PI),
+    }
+    for value in out.values():
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
+    return out
 
 
 class QuadraticDesign:
@@ -52,20 +104,9 @@ class QuadraticDesign:
         # One row per frame and dimension: every pass then runs along the points.
         self._points = np.ascontiguousarray(data.reshape(N, P * D).T)
         self.centre = self._points.mean(axis=1).reshape(P, D)
-        iu, ju = np.triu_indices(D)
-        offsets = D * np.arange(P)[:, None]
-        self._left, self._right = (offsets + iu).ravel(), (offsets + ju).ravel()
-        self.n_quadratic = P * iu.size
-        self.n_columns = self.n_quadratic + P * D + 1
-        self._half_log_2pi = 0.5 * P * D * _LOG_2PI
-        # Where each entry (i <= j) of Λ sits in Λ.reshape(K, P * D * D), and its coefficient:
-        # -½ on the diagonal, -1 off it (x_i x_j and x_j x_i share one row).
-        self._upper = (D * D * np.arange(P)[:, None] + D * iu + ju).ravel()
-        self._quadratic_factor = np.tile(np.where(iu == ju, -0.5, -1.0), P)
-        # The quadratic row of every entry (i, j) of a (P, D, D) second-moment matrix.
-        row = np.empty((D, D), dtype=np.intp)
-        row[iu, ju] = row[ju, iu] = np.arange(iu.size)
-        self._second = iu.size * np.arange(P)[:, None, None] + row
+        self._layout = _layout(P, D)
+        self.n_quadratic = self._layout["n_quadratic"]
+        self.n_columns = self._layout["n_columns"]
         self._block = max(1, _BLOCK_DOUBLES // self.n_columns)
         self._phi = None
         if self.n_columns * N <= (_CACHE_DOUBLES if cache_doubles is None else cache_doubles):
@@ -75,7 +116,7 @@ class QuadraticDesign:
         """``Φ`` for the points ``start:stop``, ``(C, stop - start)``."""
         x = self._points[:, start:stop] - self.centre.reshape(-1, 1)
         phi = np.empty((self.n_columns, x.shape[1]))
-        np.multiply(x[self._left], x[self._right], out=phi[: self.n_quadratic])
+        np.multiply(x[self._layout["left"]], x[self._layout["right"]], out=phi[: self.n_quadratic])
         phi[self.n_quadratic : -1] = x
         phi[-1] = 1.0
         return phi
@@ -89,32 +130,59 @@ class QuadraticDesign:
             stop = min(start + self._block, self.n_points)
             yield start, stop, self._rows(start, stop)
 
-    def coefficients(self, weights, means, precisions, log_det):
+    # -- parameters ------------------------------------------------------------------------------
+    def augmented(self, sums, reg=None, floor=_COUNT_FLOOR):
+        """Counts ``(K,)`` and augmented matrices ``(K, P, D + 1, D + 1)`` from ``resp @ Φᵀ``.
+
+        ``A = [[1, μᵀ], [μ, Σ r x xᵀ / n + reg]]`` about :attr:`centre`, with the counts
+        ``n = Σ r + floor`` (PbDlib's 10 eps: an empty component divides by it, not by zero);
+        ``reg`` from :meth:`regularizer`.
+        """
+        counts = sums[:, -1] + floor
+        A = sums.take(self._layout["gather"], axis=1)
+        A /= counts.reshape(-1, 1, 1, 1)
+        A[..., 0, 0] = 1.0
+        if reg is not None:
+            A += reg
+        return counts, A
+
+    def regularizer(self, reg_covar):
+        """``reg_covar`` (a float, or per frame and dimension ``(P, D)``) as the augmented
+        matrices' diagonal ``(P, D + 1, D + 1)`` (nothing on the first row and column)."""
+        P, D = self.shape
+        reg = np.zeros((P, D + 1, D + 1))
+        reg[:, 1:, 1:] = np.asarray(reg_covar, dtype=float)[..., None] * np.eye(D)
+        return reg
+
+    def parameters(self, A):
+        """Means ``(K, P, D)`` and covariances (the Schur complements, exactly symmetric)."""
+        centred = A[..., 0, 1:]
+        covariances = A[..., 1:, 1:] - centred[..., :, None] * centred[..., None, :]
+        return centred + self.centre, covariances
+
+    def augment(self, means, covariances):
+        """The augmented matrices of means ``(K, P, D)`` and covariances about :attr:`centre`."""
+        centred = means - self.centre
+        K, P, D = centred.shape
+        A = np.empty((K, P, D + 1, D + 1))
+        A[..., 0, 0] = 1.0
+        A[..., 0, 1:] = A[..., 1:, 0] = centred
+        A[..., 1:, 1:] = covariances + centred[..., :, None] * centred[..., None, :]
+        return A
+
+    def coefficients(self, weights, factor, log_det):
         """Coefficients ``(K, C)`` of ``log π_k + Σ_j log N(x^(j) | μ_k^(j), Σ_k^(j))`` on ``Φ``.
 
-        ``precisions`` (K, P, D, D) are the inverse covariances, ``log_det`` (K,) the log
-        determinants of the covariances summed over frames.
+        ``factor`` are the lower Cholesky factors of the augmented matrices (:meth:`augmented`),
+        ``log_det`` (K,) the log-determinants of the covariances summed over frames.
         """
-        K = weights.shape[0]
-        n_quadratic = self.n_quadratic
-        centred = (means - self.centre).reshape(K, 1, -1)
-        coef = np.empty((K, self.n_columns))
-        linear = coef[:, n_quadratic:-1]
-        # Λ (μ - centre), frame by frame, written straight into its columns.
-        np.matmul(
-            precisions, centred.reshape(means.shape + (1,)), out=linear.reshape(means.shape + (1,))
-        )
-        np.multiply(
-            precisions.reshape(K, -1)[:, self._upper],
-            self._quadratic_factor,
-            out=coef[:, :n_quadratic],
-        )
-        maha = np.matmul(centred, linear[..., None]).reshape(K)  # (μ - centre)ᵀ Λ (μ - centre)
-        maha += log_det
-        maha *= -0.5
-        coef[:, -1] = np.log(weights) + maha - self._half_log_2pi
+        inverse = np.linalg.inv(factor)  # L^{-1}: A^{-1} = L^{-T} L^{-1}
+        entries = np.matmul(inverse.transpose(0, 1, 3, 2), inverse)
+        coef = entries.reshape(weights.shape[0], -1) @ self._layout["coef_map"]
+        coef[:, -1] += np.log(weights) - 0.5 * log_det + self._layout["constant"]
         return coef
 
+    # -- passes over the points ------------------------------------------------------------------
     def log_prob(self, coef):
         """Log-probabilities ``coef @ Φ`` of every component at every point, ``(K, N)``."""
         out = np.empty((coef.shape[0], self.n_points))
@@ -126,7 +194,7 @@ class QuadraticDesign:
         """The E-step and the M-step's sums in one pass over the points.
 
         Returns the log-likelihood of every point ``(N,)`` and the sums ``resp @ Φᵀ`` (K, C)
-        of the responsibilities of the components with ``coef``, which :meth:`moments` reads.
+        of the responsibilities of the components with ``coef``, which :meth:`augmented` reads.
         """
         if self._phi is not None:  # one block: the fewest calls
             log_norm, resp = normalize_log_prob(coef @ self._phi, axis=0)
@@ -146,21 +214,10 @@ class QuadraticDesign:
         return sums
 
     def moments(self, sums, ddof=0.0, floor=_COUNT_FLOOR):
-        """Counts ``(K,)``, means ``(K, P, D)`` and covariances from the sums ``resp @ Φᵀ``.
-
-        The counts are ``Σ r + floor`` (PbDlib's 10 eps: an empty component divides by it, not
-        by zero); the covariances ``(Σ r x xᵀ - n μ μᵀ) / (n - ddof)``, ``x`` and ``μ`` about
-        :attr:`centre`, exactly symmetric.
-        """
-        K = sums.shape[0]
-        counts = sums[:, -1] + floor
-        n = counts.reshape(K, 1, 1, 1)
-        centred = sums[:, self.n_quadratic : -1].reshape(K, -1, self.shape[1], 1) / n
-        second = np.take(sums, self._second, axis=1)  # (K, P, D, D), C-contiguous
+        """Counts ``(K,)``, means ``(K, P, D)`` and covariances ``Σ r (x - μ)(x - μ)ᵀ / (n - ddof)``
+        from the sums ``resp @ Φᵀ`` (counts as in :meth:`augmented`)."""
+        counts, A = self.augmented(sums, floor=floor)
+        means, covariances = self.parameters(A)
         if ddof:
-            second -= n * (centred * centred.transpose(0, 1, 3, 2))
-            second /= n - ddof
-        else:  # EM's M-step: one operation fewer
-            second /= n
-            second -= centred * centred.transpose(0, 1, 3, 2)
-        return counts, centred.reshape(K, -1, self.shape[1]) + self.centre, second
+            covariances *= (counts / (counts - ddof)).reshape(-1, 1, 1, 1)
+        return counts, means, covariances

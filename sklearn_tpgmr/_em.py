@@ -35,7 +35,9 @@ def normalize_log_prob(log_prob, axis=0):
     np.exp(resp, out=resp)
     total = np.add.reduce(resp, axis=axis, keepdims=True)
     resp /= total
-    return np.squeeze(np.log(total) + top, axis=axis), resp
+    log_norm = np.log(total)
+    log_norm += top
+    return log_norm.squeeze(axis), resp
 
 
 def run_em(params, e_step, m_step, *, tol, max_iter, repair=None, verbose=0, name="EM", stacklevel):

@@ -43,18 +43,21 @@ def local_data(X, frames, times):
            [[ 1.,  2.,  0.],
             [ 1.,  0.,  0.]]])
     """
+    n, T, d = X.shape
+    P = frames.shape[-3]
+    out = np.empty((n, T, P, d + 1))
+    out[..., 0] = times[:, None]
     if frames.ndim == 4:
         # One inverse per demonstration and frame, applied to all its steps (to_local solves a
-        # system per point).
+        # system per point), with the steps innermost: the broadcast subtraction then runs
+        # along them rather than along the d coordinates of each point.
         A, b = frames[..., :-1, :-1], frames[..., :-1, -1]
         B = np.linalg.inv(A)  # (n, P, d, d)
-        diff = X[:, None, :, :] - b[:, :, None, :]  # (n, P, T, d)
-        local = np.matmul(diff, np.swapaxes(B, -1, -2)).transpose(0, 2, 1, 3)
+        diff = np.ascontiguousarray(X.transpose(0, 2, 1))[:, None] - b[..., None]  # (n, P, d, T)
+        out[..., 1:] = np.matmul(B, diff).transpose(0, 3, 1, 2)
     else:
-        local = to_local(X, frames)
-    n, T, P, d = local.shape
-    t = np.broadcast_to(times[None, :, None, None], (n, T, P, 1))
-    return np.concatenate([t, local], axis=-1).reshape(n * T, P, d + 1)
+        out[..., 1:] = to_local(X, frames)
+    return out.reshape(n * T, P, d + 1)
 
 
 def regularization_scale(data, reg_covar_scale="absolute"):

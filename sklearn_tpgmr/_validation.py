@@ -334,8 +334,13 @@ _UNIT_FACTORS = (1e-3, 1e-2, 1e-1, 10.0, 100.0, 1000.0)
 
 def _nearest_distance(origins, points):
     """Median over the origins of the distance to the nearest point."""
-    d = np.linalg.norm(origins[:, None, :] - points[None, :, :], axis=-1)
-    return float(np.median(d.min(axis=1)))
+    diff = origins[:, None, :] - points[None, :, :]
+    # The root of the smallest squared distance is the smallest distance (the square root is
+    # monotone and correctly rounded): one root per origin instead of one per pair.
+    nearest = np.sort(np.sqrt(np.minimum.reduce(np.add.reduce(diff * diff, axis=-1), axis=1)))
+    half = len(nearest) // 2
+    # np.median's value (the middle one, or the mean of the two), without its machinery.
+    return float(nearest[half] if len(nearest) % 2 else (nearest[half - 1] + nearest[half]) / 2)
 
 
 def warn_frame_units(X, frames):
@@ -351,11 +356,14 @@ def warn_frame_units(X, frames):
     active = np.any(b != 0, axis=tuple(range(b.ndim - 1)))
     if not active.any():
         return
-    rng = np.random.default_rng(0)  # a fixed subsample: the check is deterministic
     origins = b[..., active].reshape(-1, int(active.sum()))
     points = X[..., active].reshape(-1, int(active.sum()))
-    origins = origins[rng.permutation(len(origins))[:500]]
-    points = points[rng.permutation(len(points))[:2000]]
+    if len(origins) > 500 or len(points) > 2000:
+        # A fixed subsample: the check is deterministic. (Below both sizes every row is used,
+        # and nothing below depends on their order.)
+        rng = np.random.default_rng(0)
+        origins = origins[rng.permutation(len(origins))[:500]]
+        points = points[rng.permutation(len(points))[:2000]]
     extent = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
     as_given = _nearest_distance(origins, points)
     if as_given <= 0.5 * extent:

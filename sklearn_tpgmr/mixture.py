@@ -62,33 +62,28 @@ def _em_blas_threads(size):
 def _estimate_log_prob(data, weights, means, covariances):
     """``log π_i + Σ_j log N(x^(j) | μ_i^(j), Σ_i^(j))`` of shape (N, K)."""
     design = QuadraticDesign(data)
-    return design.log_prob(_coefficients(design, weights, means, covariances)).T
+    coef = _coefficients(design, weights, design.augment(means, covariances))
+    return design.log_prob(coef).T
 
 
-def _coefficients(design, weights, means, covariances, log_det=None):
+def _coefficients(design, weights, augmented, factor=None, log_det=None):
     """The E-step's coefficients on ``design`` (:meth:`QuadraticDesign.coefficients`).
 
-    ``log_det`` (K,), the covariances' log-determinants summed over frames, when the caller has
-    them (the degeneracy check of :func:`_degenerate` factorises every covariance); otherwise
-    the covariances are factorised here, which also tells a matrix that is not SPD.
+    ``factor`` (the Cholesky factors of the augmented matrices) and ``log_det`` (K,) (the
+    covariances' log-determinants summed over frames) when the caller has them, as the
+    degeneracy check of :func:`_repair` does; otherwise they are computed here, which also
+    tells a covariance that is not SPD.
     """
+    if factor is None:
+        factor = G.cholesky(augmented)
     if log_det is None:
-        L = G.cholesky(covariances)
-        log_det = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(axis=(-1, -2))
-    return design.coefficients(weights, means, np.linalg.inv(covariances), log_det)
+        log_det = _log_det(factor.diagonal(0, -2, -1)[..., 1:])
+    return design.coefficients(weights, factor, log_det)
 
 
 def _diagonal(reg_covar, D):
     """``reg_covar`` (a float, or per frame and dimension ``(P, D)``) as diagonal matrices."""
     return np.asarray(reg_covar, dtype=float)[..., None] * np.eye(D)
-
-
-def _m_step(design, sums, reg):
-    """Priors, per-frame means and regularised covariances from the sums ``resp @ Φᵀ``
-    (:meth:`QuadraticDesign.expectations`); ``reg`` is ``_diagonal(reg_covar, D)``."""
-    counts, means, covariances = design.moments(sums)
-    covariances += reg
-    return counts / design.n_points, means, covariances
 
 
 def _init_time(data, n_components, reg_covar, design=None):
@@ -124,31 +119,50 @@ def _init_resp(data, n_components, init_params, random_state):
     return resp / resp.sum(axis=1, keepdims=True)
 
 
-def _degenerate(weights, covariances, N):
+def _clearly_regular(root, diag):
+    """Whether every correlation matrix is far from singular, from the diagonals of the
+    covariances' Cholesky factors ``root`` and of the covariances ``diag`` (both (K, P, D)).
+
+    The correlation matrix C has trace D, so its largest eigenvalue is at most D and its
+    smallest at least det(C) / D^(D-1); det(C) is the product of ``root² / diag`` (each in
+    (0, 1]), cheaper than the eigenvalues. False says only that the bound does not clear the
+    threshold. (The ufuncs' own reductions: the array methods add a Python call each.)
+    """
+    ratio = root * root
+    ratio /= diag
+    D = diag.shape[-1]
+    bound = _SINGULAR_RTOL * D ** (D - 1) * (1.0 + 1e-9)
+    return bool(np.minimum.reduce(np.multiply.reduce(ratio, axis=-1), axis=None) > bound)
+
+
+def _log_det(root):
+    """Log-determinants summed over frames ``(K,)`` from Cholesky diagonals ``(K, P, D)``."""
+    log_det = np.add.reduce(np.log(root), axis=(1, 2))
+    log_det *= 2.0
+    return log_det
+
+
+def _degenerate(weights, covariances, N, factor=None):
     """Components that are empty (``n_k < 1``) or singular in some frame, the singular ones, and
     the log-determinants of the covariances summed over frames when they were computed (the next
-    E-step's, :func:`_coefficients`)."""
-    try:
-        L = np.linalg.cholesky(covariances)
-    except np.linalg.LinAlgError:
-        L = None
+    E-step's, :func:`_coefficients`).
+
+    ``factor``: the covariances' Cholesky factors when the caller has them (None: computed
+    here, or the covariances are not positive definite).
+    """
+    L = factor
+    if L is None:
+        try:
+            L = np.linalg.cholesky(covariances)
+        except np.linalg.LinAlgError:
+            pass
     diag = covariances.diagonal(0, -2, -1)  # (K, P, D)
     if L is not None:
-        # Fast path, the same verdict: the correlation matrix C has trace D, so its largest
-        # eigenvalue is at most D and its smallest at least det(C) / D^(D-1); det(C) is the
-        # product of diag(L)² / diag(Σ) (each in (0, 1]), cheaper than the eigenvalues. Only
-        # when that bound does not clear the threshold are the eigenvalues computed. (The
-        # ufuncs' own reductions: the array methods add a Python call each.)
+        # Fast path, the same verdict; the eigenvalues only when the bound does not clear.
         root = L.diagonal(0, -2, -1)
-        ratio = root * root
-        ratio /= diag
-        D = diag.shape[-1]
-        if np.minimum.reduce(np.multiply.reduce(ratio, axis=-1), axis=None) > (
-            _SINGULAR_RTOL * D ** (D - 1) * (1.0 + 1e-9)
-        ):
-            log_det = np.add.reduce(np.log(root).reshape(root.shape[0], -1), axis=1)
-            log_det *= 2.0
-            return weights < _MIN_COUNT / N, np.zeros(weights.shape[0], dtype=bool), log_det
+        if _clearly_regular(root, diag):
+            singular = np.zeros(weights.shape[0], dtype=bool)
+            return weights * N < _MIN_COUNT, singular, _log_det(root)
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = 1.0 / np.sqrt(diag)
         eig = np.linalg.eigvalsh(
@@ -171,7 +185,7 @@ def _reseed(design, data, weights, means, covariances, bad):
             "the local data are degenerate, e.g. a coordinate that never varies. Set reg_covar > 0 "
             "or use fewer components."
         )
-    coef = _coefficients(design, weights[good], means[good], covariances[good])
+    coef = _coefficients(design, weights[good], design.augment(means[good], covariances[good]))
     log_norm = normalize_log_prob(design.log_prob(coef), axis=0)[0]
     worst = np.argsort(log_norm, kind="stable")[: np.count_nonzero(bad)]
     weights, means, covariances = weights.copy(), means.copy(), covariances.copy()
@@ -181,17 +195,35 @@ def _reseed(design, data, weights, means, covariances, bad):
     return weights / weights.sum(), means, covariances
 
 
-def _repair(design, data, weights, means, covariances, n_iter, reseeds, spent):
+def _repair(design, data, weights, augmented, n_iter, reseeds, spent):
     """Re-seed the degenerate components, each at most once per fit.
 
     ``reseeds`` records ``(n_iter, count)`` and ``spent`` (K,) the components already re-seeded:
     re-seeding one again would only chase data that do not support it, so it is kept if
     ``reg_covar`` holds it positive definite, and is an error if its covariance is singular.
-    Returns the parameters and the covariances' summed log-determinants (or None).
+    Returns the parameters (priors and augmented matrices, :meth:`QuadraticDesign.augmented`)
+    with, when computed, the Cholesky factors of the augmented matrices and the covariances'
+    summed log-determinants (the next E-step's).
     """
-    bad, singular, log_det = _degenerate(weights, covariances, data.shape[0])
-    if not bad.any():  # the usual case, without the array work below
-        return weights, means, covariances, log_det
+    # One factorisation for the check and the E-step: the lower block of the augmented
+    # matrices' factor is the covariances' own.
+    try:
+        factor = np.linalg.cholesky(augmented)
+    except np.linalg.LinAlgError:
+        factor = None
+    N = data.shape[0]
+    if factor is not None:  # the usual case: _degenerate's fast path on the diagonals alone
+        root = factor.diagonal(0, -2, -1)[..., 1:]
+        centred = augmented[..., 0, 1:]
+        diag = augmented.diagonal(0, -2, -1)[..., 1:] - centred * centred
+        if _clearly_regular(root, diag) and not (weights * N < _MIN_COUNT).any():
+            return weights, augmented, factor, _log_det(root)
+    means, covariances = design.parameters(augmented)
+    bad, singular, log_det = _degenerate(
+        weights, covariances, N, None if factor is None else factor[..., 1:, 1:]
+    )
+    if not bad.any():
+        return weights, augmented, factor, log_det
     again = np.flatnonzero(bad & spent & singular)
     if again.size:
         raise ValueError(
@@ -201,10 +233,11 @@ def _repair(design, data, weights, means, covariances, n_iter, reseeds, spent):
         )
     fresh = bad & ~spent
     if not np.any(fresh):
-        return weights, means, covariances, log_det
+        return weights, augmented, factor, log_det
     spent |= fresh
     reseeds.append((n_iter, int(np.count_nonzero(fresh))))
-    return _reseed(design, data, weights, means, covariances, fresh) + (None,)
+    weights, means, covariances = _reseed(design, data, weights, means, covariances, fresh)
+    return weights, design.augment(means, covariances), None, None
 
 
 def fit_tpgmm(
@@ -239,29 +272,33 @@ def fit_tpgmm(
             weights, means, covariances = _init_time(data, n_components, init_reg, design)
         else:
             resp = _init_resp(data, n_components, init_params, rng)
-            sums = design.sums(resp.T)
-            weights, means, covariances = _m_step(design, sums, _diagonal(init_reg, D))
+            counts, means, covariances = design.moments(design.sums(resp.T))
+            covariances += _diagonal(init_reg, D)
+            weights = counts / N
 
         reseeds = []  # (iteration, number of components re-seeded after its M-step); 0 = init
         spent = np.zeros(n_components, dtype=bool)
-        # The parameters carry the covariances' log-determinants from the degeneracy check of
-        # _repair to the next E-step: one factorisation per iteration.
-        params = _repair(design, data, weights, means, covariances, 0, reseeds, spent)
-        reg = _diagonal(reg_covar, D)
+        # EM holds each component's augmented second-moment matrices (QuadraticDesign) and
+        # carries their Cholesky factors from the degeneracy check of _repair to the next
+        # E-step: one factorisation per iteration.
+        augmented = design.augment(means, covariances)
+        params = _repair(design, data, weights, augmented, 0, reseeds, spent)
+        reg = design.regularizer(reg_covar)
 
         def e_step(params):
             # The log-likelihoods and the M-step's sums (the "responsibilities" run_em passes on).
             return design.expectations(_coefficients(design, *params))
 
         def m_step(sums):
-            return _m_step(design, sums, reg) + (None,)
+            counts, augmented = design.augmented(sums, reg)
+            return counts / N, augmented, None, None
 
         def repair(params, n_iter):
             count = len(reseeds)
-            params = _repair(design, data, *params[:3], n_iter, reseeds, spent)
+            params = _repair(design, data, *params[:2], n_iter, reseeds, spent)
             return params, len(reseeds) > count
 
-        (weights, means, covariances, _), diagnostics = run_em(
+        (weights, augmented, *_), diagnostics = run_em(
             params,
             e_step,
             m_step,
@@ -272,6 +309,7 @@ def fit_tpgmm(
             name=name,
             stacklevel=5,  # fit_tpgmm <- _fit_mixture <- fit <- _fit_context <- caller
         )
+        means, covariances = design.parameters(augmented)
     if reseeds:
         warnings.warn(
             f"EM re-seeded {sum(n for _, n in reseeds)} component(s) that emptied (less than "

@@ -251,10 +251,28 @@ def trajectory_costs(y_true, y_pred, covariances, weighting="covariance", normal
     sq_err = np.sum((np.asarray(y_true) - np.asarray(y_pred)) ** 2, axis=-1)  # (..., M, N)
     if weighting == "none":
         return np.sum(sq_err, axis=(-2, -1))
-    eig = np.linalg.eigvalsh(covariances)
-    norms = eig[..., -1] if weighting == "covariance" else 1.0 / eig[..., 0]
+    norms = _spectral_norms(covariances, weighting == "precision")
     sigma = norms / norms.sum(axis=-1, keepdims=True) if normalize else norms
     return np.sum(sigma * sq_err, axis=(-2, -1))
+
+
+def _spectral_norms(covariances, inverse=False):
+    """Spectral norms of SPD matrices ``(..., d, d)`` (of their inverses with ``inverse``).
+
+    2 x 2 matrices (planar tasks, the γ cost's usual case, evaluated for every step at every γ)
+    in closed form, ``λ_max = (a + c) / 2 + hypot((a - c) / 2, b)`` and ``1 / λ_min = λ_max /
+    det``: a few element-wise operations instead of a LAPACK call per matrix. Like ``eigvalsh``
+    it reads the lower triangle.
+    """
+    if covariances.shape[-1] != 2:
+        eig = np.linalg.eigvalsh(covariances)
+        return 1.0 / eig[..., 0] if inverse else eig[..., -1]
+    a, b, c = covariances[..., 0, 0], covariances[..., 1, 0], covariances[..., 1, 1]
+    top = np.hypot(0.5 * (a - c), b)
+    top += 0.5 * (a + c)
+    if inverse:
+        top /= a * c - b * b
+    return top
 
 
 def gamma_grid_points(bounds, n=25):

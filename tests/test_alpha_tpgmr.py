@@ -102,11 +102,14 @@ def test_frame_importance_is_alpha_with_det_and_gamma_minus_one(reaching):
     np.testing.assert_allclose(importance, prec_det / prec_det.sum(axis=0), rtol=1e-10)
 
 
-def test_cost_against_direct_loops():
+@pytest.mark.parametrize("d", [2, 3])  # the closed-form 2 x 2 norms; eigvalsh above
+def test_cost_against_direct_loops(d):
     rng = np.random.default_rng(4)
-    y, g = rng.normal(size=(2, 3, 7, 2))
-    B = rng.normal(size=(3, 7, 2, 2))
-    cov = B @ np.swapaxes(B, -1, -2) + 0.1 * np.eye(2)
+    y, g = rng.normal(size=(2, 3, 7, d))
+    B = rng.normal(size=(3, 7, d, d))
+    cov = B @ np.swapaxes(B, -1, -2) + 0.1 * np.eye(d)
+    cov[0, 0] = np.diag(10.0 ** np.arange(d))  # a diagonal one (b = 0), badly scaled
+    cov[0, 1] = 2.0 * np.eye(d)  # a multiple of the identity (a = c, b = 0)
     for weighting, normalize in [
         ("covariance", True),
         ("precision", True),
@@ -124,7 +127,7 @@ def test_cost_against_direct_loops():
             total = sum(norms) if normalize and weighting != "none" else 1.0
             for n in range(7):
                 e = y[m, n] - g[m, n]
-                expected += e @ (norms[n] / total * np.eye(2)) @ e
+                expected += e @ (norms[n] / total * np.eye(d)) @ e
         got = weighted_trajectory_cost(y, g, cov, weighting, normalize)
         assert got == pytest.approx(expected, rel=1e-12)
 

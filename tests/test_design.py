@@ -70,7 +70,7 @@ def test_log_prob_is_the_prior_times_the_frames_densities(shape, monkeypatch):
         ]
     )
     for design in _designs(data, monkeypatch):
-        got = design.log_prob(_coefficients(design, weights, means, covariances))
+        got = design.log_prob(_coefficients(design, weights, design.augment(means, covariances)))
         # Both sides lose eps · cond(Σ) (up to 1e6 here, from the scales) of the largest term.
         assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
 
@@ -116,12 +116,14 @@ def test_moments_with_hard_labels_are_numpy_cov(monkeypatch):
 def test_expectations_are_the_normalised_log_prob_and_its_sums(shape, monkeypatch):
     data, weights, means, covariances = _problem(shape, seed=4)
     kept, blocked = _designs(data, monkeypatch)
-    log_prob = kept.log_prob(_coefficients(kept, weights, means, covariances))
+    log_prob = kept.log_prob(_coefficients(kept, weights, kept.augment(means, covariances)))
     resp = np.exp(log_prob - logsumexp(log_prob, axis=0))
     # Sums of terms of both signs: relative to the sums of their magnitudes.
     magnitude = resp @ np.abs(kept._rows(0, kept.n_points)).T
     for design in (kept, blocked):
-        log_norm, sums = design.expectations(_coefficients(design, weights, means, covariances))
+        log_norm, sums = design.expectations(
+            _coefficients(design, weights, design.augment(means, covariances))
+        )
         assert_allclose(log_norm, logsumexp(log_prob, axis=0), rtol=1e-13, atol=1e-12)
         assert np.all(np.abs(sums - kept.sums(resp)) <= 1e-13 * magnitude)
 
