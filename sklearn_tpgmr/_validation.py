@@ -195,7 +195,8 @@ def check_frames(
     _check_finite(F, name)
     last_row = np.zeros(d + 1)
     last_row[d] = 1.0
-    if not np.allclose(F[..., d, :], last_row, rtol=0.0, atol=1e-12):
+    # np.allclose(..., rtol=0, atol=1e-12) on finite values, without its machinery.
+    if (np.abs(F[..., d, :] - last_row) > 1e-12).any():
         found = F[..., d, :].reshape(-1, d + 1)
         first = found[~np.all(np.isclose(found, last_row, rtol=0.0, atol=1e-12), axis=1)][0]
         raise ValueError(
@@ -203,6 +204,8 @@ def check_frames(
             f"a last row {first.tolist()}."
         )
     A = F[..., :d, :d]
+    if _well_conditioned(A.reshape(-1, d, d)):
+        return F
     cond = np.linalg.cond(A.reshape(-1, d, d))
     worst = float(np.max(np.where(np.isfinite(cond), cond, np.inf)))
     if not worst < MAX_FRAME_CONDITION:
@@ -212,6 +215,20 @@ def check_frames(
             f"{MAX_FRAME_CONDITION:.0e}); every frame must be an invertible affine transform."
         )
     return F
+
+
+def _well_conditioned(A):
+    """Whether ``||A||_F ||A^{-1}||_F`` (a bound on the 2-norm condition number) stays 100
+    times below the limit for every matrix ``(n, d, d)``: then no singular values are needed.
+
+    2 x 2 matrices in closed form (``||A^{-1}||_F = ||A||_F / |det A|``); False (the exact
+    check decides) for larger ones, and whenever the bound does not clear.
+    """
+    if A.shape[-1] != 2:
+        return False
+    norm2 = np.einsum("nij,nij->n", A, A)
+    det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+    return bool((norm2 < 1e-2 * MAX_FRAME_CONDITION * np.abs(det)).all())
 
 
 def check_times(times, n_steps, *, name="times", steps_of="X"):

@@ -7,6 +7,7 @@ PbDlib so that the same data and settings give PbDlib's parameters.
 """
 
 import contextlib
+import functools
 import numbers
 import warnings
 
@@ -332,6 +333,12 @@ def fit_tpgmm(
     return {"weights": weights, "means": means, "covariances": covariances, **diagnostics}
 
 
+@functools.cache
+def _param_names(cls):
+    """scikit-learn's parameter names of an estimator class, once per class."""
+    return tuple(BaseEstimator._get_param_names.__func__(cls))
+
+
 class TPGMMFitMixin:
     """EM on demonstrations with the estimator's own TP-GMM parameters, for every estimator
     built on a TP-GMM (:class:`TPGMM`, :class:`~sklearn_tpgmr.TPGMR`,
@@ -341,6 +348,13 @@ class TPGMMFitMixin:
     ``init_params``, ``reg_covar``, ``reg_covar_init``, ``reg_covar_scale``, ``tol``,
     ``max_iter``, ``random_state``, ``verbose``).
     """
+
+    @classmethod
+    def _get_param_names(cls):
+        # scikit-learn reads the parameter names from the signature of __init__ at every
+        # get_params (so at every fit's parameter validation: inspect.signature, ~20 µs, a
+        # tenth of a small fit's fixed cost); they are fixed per class.
+        return list(_param_names(cls))
 
     def _fit_mixture(self, X, frames):
         """Validate the frames, run EM on validated demonstrations ``X``, set the fitted mixture.

@@ -11,6 +11,8 @@ With the formula as written, ``γ < 0`` favours the frame whose demonstrations v
 relevant one) and ``γ = 0`` gives uniform weights.
 """
 
+import functools
+
 import numpy as np
 from scipy.ndimage import convolve1d
 
@@ -126,11 +128,18 @@ def smooth_frame_weights(weights, window=1):
     weights = np.asarray(weights, dtype=float)
     if window == 1:
         return weights
-    kernel = np.ones(window)
-    total = convolve1d(weights, kernel, axis=-1, mode="constant", cval=0.0)
-    count = convolve1d(np.ones(weights.shape[-1]), kernel, mode="constant", cval=0.0)
-    smoothed = total / count
+    total = convolve1d(weights, np.ones(window), axis=-1, mode="constant", cval=0.0)
+    smoothed = total / _window_counts(weights.shape[-1], window)
     return smoothed / smoothed.sum(axis=-2, keepdims=True)
+
+
+@functools.lru_cache(maxsize=8)
+def _window_counts(n_steps, window):
+    """How many steps of a centred ``window`` lie inside ``n_steps`` at each step (read-only;
+    the same for every γ of a search)."""
+    count = convolve1d(np.ones(n_steps), np.ones(window), mode="constant", cval=0.0)
+    count.flags.writeable = False
+    return count
 
 
 def frame_relevance_weights(log_m, gamma, window=1):

@@ -194,3 +194,21 @@ def test_score_samples_prefers_the_training_data(demos):
     assert gmm.score(X, frames) == pytest.approx(scores.mean())
     assert gmm.score(X + 0.5, frames) < gmm.score(X, frames)
     assert_allclose(gmm.lower_bound_, gmm.score(X, frames), atol=1e-4)
+
+
+def test_parameter_names_are_scikit_learns_and_held_per_class():
+    # The estimators built on a TP-GMM keep scikit-learn's parameter names once per class
+    # (they come from the signature of __init__, read at every fit otherwise).
+    from sklearn.base import BaseEstimator
+
+    from sklearn_tpgmr import TPGMR, AlphaTPGMR
+
+    class Extended(TPGMM):
+        def __init__(self, n_components=3, *, extra=0.5):
+            super().__init__(n_components)
+            self.extra = extra
+
+    for cls in (TPGMM, TPGMR, AlphaTPGMR, Extended):
+        assert cls._get_param_names() == BaseEstimator._get_param_names.__func__(cls)
+    assert Extended._get_param_names() == ["extra", "n_components"]
+    assert Extended(extra=2.0).get_params() == {"extra": 2.0, "n_components": 3}

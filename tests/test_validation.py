@@ -229,3 +229,26 @@ def test_metrics_reject_bad_arrays(metric):
         metric(y, y[:1])
     with pytest.raises(ValueError, match="y_pred must be finite"):
         metric(y, np.full_like(y, np.nan))
+
+
+def test_the_condition_bound_accepts_only_frames_the_exact_check_accepts():
+    # check_frames skips the singular values when ||A||_F ||A^-1||_F (>= cond_2) is 100 times
+    # below the limit; whatever it accepts that way has cond_2 below the limit, and the frames it
+    # does not accept get the exact verdict (a condition number near the limit either way).
+    from sklearn_tpgmr._validation import MAX_FRAME_CONDITION, _well_conditioned, check_frames
+    from sklearn_tpgmr.frames import from_pose, planar_rotation
+
+    rng = np.random.default_rng(0)
+    for log_cond in np.linspace(0, 14, 29):
+        U, V = planar_rotation(rng.uniform(-np.pi, np.pi, (2, 50)))
+        A = U @ (np.diag([1.0, 10.0**-log_cond]) * rng.uniform(0.1, 10.0, (50, 1, 1))) @ V
+        cond = np.linalg.cond(A)
+        if _well_conditioned(A):
+            assert np.all(cond < 1e-2 * MAX_FRAME_CONDITION * (1 + 1e-9))
+        frames = from_pose(rng.uniform(-1, 1, (50, 2)), A)[:, None]
+        if np.all(cond < MAX_FRAME_CONDITION):
+            check_frames(frames)
+        elif np.all(cond > MAX_FRAME_CONDITION * (1 + 1e-6)):
+            with pytest.raises(ValueError, match="ill-conditioned orientation block"):
+                check_frames(frames)
+    assert not _well_conditioned(np.eye(3)[None])  # 3 x 3: the exact check decides
