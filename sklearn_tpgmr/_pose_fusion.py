@@ -22,6 +22,7 @@ import numpy as np
 
 from . import _gaussian as G
 from .manifold import (
+    _cross_soa,
     _exp_soa,
     _frechet_mean_soa,
     _half_matrix_soa,
@@ -39,7 +40,7 @@ from .manifold import (
 _LOG_2PI = np.log(2.0 * np.pi)
 _MAX_ITER = 20
 # Steps (radians) above which the product's Newton matrix is rebuilt at the next iterate.
-_REBUILD = 1e-3
+_REBUILD = 1e-2
 # Elements per entry array of the GMR on the manifold (cache-sized; see PoseProductFusion.fuse).
 GMR_ELEMENTS = 2**15
 
@@ -127,18 +128,23 @@ def product_soa(me, mq, L_ee, L_eo, L_oo, return_cov=True):
     # and from a factor far from the answer (up to half a turn) Gauss-Newton can stall elsewhere.
     start = np.broadcast_to(np.argmax(_det3_soa(L_oo), axis=0), mq.shape[2:])
     mu = np.take_along_axis(mq, start[None, None], axis=1)[:, 0]
-    rebuild, previous = True, None
+    step_matrix, rebuild, previous = None, True, None
     for _ in range(_MAX_ITER):
         r = _relative_soa(mu[:, None], mq)  # (4, P, N), w >= 0
-        u = _rotvec_soa(r)[0]
+        u, half, s = _rotvec_soa(r)
         v = avec.copy()
         for q in range(P):  # v_p = a_p + Σ_q B_pq u_q
             for j in range(3):
                 v += B[:, j, :, q] * u[j, q]
         eta = _rotate_half_soa(r, v).sum(axis=1)
-        if rebuild:
-            SF = G.ldl_soa(_schur(B, _half_matrix_soa(r)), "product precision")
-        step = G.ldl_solve_soa(SF, eta)
+        # The first step is Gauss-Newton's (its model holds far from the answer); later ones
+        # are Newton's on η, whose exact Jacobian converges quadratically where Gauss-Newton's
+        # rate is ~1e-2; the matrix is kept once the steps are small.
+        if step_matrix is None:
+            step_matrix = _inverse3_soa(_schur(B, _half_matrix_soa(r)))
+        elif rebuild:
+            step_matrix = -_inverse3_soa(_newton_jacobian(B, r, u, half, s, v))
+        step = (step_matrix * eta[None]).sum(axis=1)
         mu = _qmul_soa(mu, _exp_soa(step))
         largest = np.abs(step).max(initial=0.0)
         if _steps_converged(largest, previous):
@@ -160,6 +166,62 @@ def product_soa(me, mq, L_ee, L_eo, L_oo, return_cov=True):
     cov[a:, :a] = np.swapaxes(cov_eo, 0, 1)
     cov[a:, a:] = cov_oo
     return mu_e, mu, 0.5 * (cov + np.swapaxes(cov, 0, 1))
+
+
+def _newton_jacobian(B, r, u, half, s, v):
+    """``dη/dδ`` of the product's orientation residual ``η = Σ_p R_p v_p`` for ``μ ⊗ exp(δ)``.
+
+    ``u_q`` moves by ``-J_l⁻¹(u_q) δ`` (``J_l`` SO(3)'s left Jacobian) and ``R_p = exp(u_p / 2)``
+    by ``R_p [J_r(u_p / 2) du_p / 2]x``, so that ``J = Σ_p R_p (½ [v_p]x M_p - Σ_q B_pq N_q)``
+    with ``N = J_l⁻¹(u) = I - ½ [u]x + β [u]x²`` and ``M = J_r(u / 2) N``, both polynomials in
+    ``[u]x`` (``[u]x³ = -θ² [u]x``). Entries first, as :func:`product_soa`'s arrays.
+    """
+    theta2 = 4.0 * half * half
+    alpha = np.where(s > 0, half * r[3] / np.maximum(s, 1e-300), 1.0)  # (θ/2) cot(θ/2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        small = half * half < 1e-4
+        beta = np.where(small, 1 / 12 + theta2 / 720, (1.0 - alpha) / theta2)
+        # J_r(w), w = u / 2, |w| = half: I - c1 [w]x + c2 [w]x², cos and sin of half from r.
+        c1 = np.where(small, 0.5 - half**2 / 24, (1.0 - r[3]) / (half * half))
+        c2 = np.where(small, 1 / 6 - half**2 / 120, (half - s) / half**3)
+    b1, b2 = -0.5 * c1, 0.25 * c2
+    m1 = -0.5 + b1 - theta2 * (-0.5 * b2 + beta * b1)
+    m2 = beta + b2 - 0.5 * b1 - theta2 * beta * b2
+    N, M = _poly_skew(u, theta2, -0.5, beta), _poly_skew(u, theta2, m1, m2)
+    BN = (B[:, :, None] * N[None, :, :, None]).sum(axis=(1, 4))  # Σ_q B_pq N_q: (3, 3, P, ...)
+    inner = 0.5 * np.stack([_cross_soa(v, M[:, j]) for j in range(3)], axis=1) - BN
+    return (_half_matrix_soa(r)[:, :, None] * inner[None]).sum(axis=(1, 3))
+
+
+def _poly_skew(u, theta2, c1, c2):
+    """Entries ``(3, 3, ...)`` of ``I + c1 [u]x + c2 [u]x²`` (``[u]x² = u uᵀ - θ² I``)."""
+    x, y, z = u
+    d = 1.0 - c2 * theta2
+    return np.stack(
+        [
+            np.stack([d + c2 * x * x, c2 * x * y - c1 * z, c2 * x * z + c1 * y]),
+            np.stack([c2 * x * y + c1 * z, d + c2 * y * y, c2 * y * z - c1 * x]),
+            np.stack([c2 * x * z - c1 * y, c2 * y * z + c1 * x, d + c2 * z * z]),
+        ]
+    )
+
+
+def _inverse3_soa(M):
+    """Inverses of 3 x 3 matrices stored entry by entry ``(3, 3, ...)``, by the adjugate."""
+    adj = np.stack(
+        [
+            np.stack([_minor(M, 1, 2, 1, 2), -_minor(M, 0, 2, 1, 2), _minor(M, 0, 1, 1, 2)]),
+            np.stack([-_minor(M, 1, 2, 0, 2), _minor(M, 0, 2, 0, 2), -_minor(M, 0, 1, 0, 2)]),
+            np.stack([_minor(M, 1, 2, 0, 1), -_minor(M, 0, 2, 0, 1), _minor(M, 0, 1, 0, 1)]),
+        ]
+    )
+    det = M[0, 0] * adj[0, 0] + M[0, 1] * adj[1, 0] + M[0, 2] * adj[2, 0]
+    return adj / det
+
+
+def _minor(M, i, k, j, l):
+    """``M[i, j] M[k, l] - M[i, l] M[k, j]``."""
+    return M[i, j] * M[k, l] - M[i, l] * M[k, j]
 
 
 def _schur(B, R):
