@@ -340,25 +340,22 @@ class PoseProductFusion:
         mu_e, mu_q, cov = manifold_product(moved_e, moved_q, prec, w)  # (Q, S, K, ...)
         # The products are few (K per query and frame step): one call for the whole chunk. GMR
         # then runs on sub-chunks of queries whose (K, queries x steps) arrays stay cache-sized.
-        times = state["times"]
-        step = max(1, GMR_ELEMENTS // (mu_e.shape[-2] * times.shape[0]))
-        parts = [
-            manifold_gmr(
-                state["log_weights"],
-                *(x[i : i + step] for x in (mu_e, mu_q, cov)),
-                times,
-                return_cov,
+        times, log_weights = state["times"], state["log_weights"]
+        Q, T = mu_e.shape[0], times.shape[0]
+        step = max(1, GMR_ELEMENTS // (mu_e.shape[-2] * T))
+        if Q <= step:
+            return manifold_gmr(log_weights, mu_e, mu_q, cov, times, return_cov)
+        out_e, out_q = np.empty((Q, T, mu_e.shape[-1] - 1)), np.empty((Q, T, 4))
+        out_cov = np.empty((Q, T) + (cov.shape[-1] - 1,) * 2) if return_cov else None
+        for i in range(0, Q, step):
+            part = slice(i, i + step)
+            e, q, c = manifold_gmr(
+                log_weights, mu_e[part], mu_q[part], cov[part], times, return_cov
             )
-            for i in range(0, mu_e.shape[0], step)
-        ]
-        if len(parts) == 1:
-            return parts[0]
-        out_e, out_q, out_cov = zip(*parts, strict=True)
-        return (
-            np.concatenate(out_e),
-            np.concatenate(out_q),
-            np.concatenate(out_cov) if return_cov else None,
-        )
+            out_e[part], out_q[part] = e, q
+            if return_cov:
+                out_cov[part] = c
+        return out_e, out_q, out_cov
 
 
 class PoseGMRFusion:
@@ -378,13 +375,14 @@ class PoseGMRFusion:
             layout, weights, means_e, means_q, covariances, reg_covar, times
         )
         P, T, a = m_e.shape
+        lower = np.tril_indices(a)
         return {
             "means_e": m_e,
             "means_q": m_q,
             "precisions": prec,
             "me": np.ascontiguousarray(np.swapaxes(m_e, 1, 2)),  # (P, a, T)
             "mq": np.ascontiguousarray(np.swapaxes(m_q, 1, 2)),  # (P, 4, T)
-            "ee": np.ascontiguousarray(prec[..., :a, :a].reshape(P, T, a * a).swapaxes(1, 2)),
+            "ee": np.ascontiguousarray(prec[..., lower[0], lower[1]].swapaxes(1, 2)),  # (P, ., T)
             "eo": np.ascontiguousarray(np.moveaxis(prec[..., :a, a:], 1, -1)).reshape(P, a, 3 * T),
             "oo": np.moveaxis(prec[..., a:, a:], (0, 1), (-2, -1))[:, :, :, None],  # (3,3,P,1,T)
         }
@@ -413,8 +411,13 @@ class PoseGMRFusion:
             return (me.reshape(a, P, Q, T), mq.reshape(4, P, Q, T), L[:a, :a], L[:a, a:], L[a:, a:])
         A, b, qA = A[:, 0], b[:, 0], qA[:, 0]  # (Q, P, ...)
         B = np.linalg.inv(A)
-        kron = (B[..., :, None, :, None] * B[..., None, :, None, :]).reshape(Q, P, a * a, a * a)
-        ee = np.swapaxes(kron, -1, -2) @ state["ee"]  # (Q, P, a * a, T)
+        # Λ'_ij = Σ_kl B_ki Λ_kl B_lj over the lower triangles (k >= l, i >= j) of both.
+        kron = B[..., :, None, :, None] * B[..., None, :, None, :]  # [k, l, i, j] = B_ki B_lj
+        kron = kron + np.swapaxes(kron, 2, 3)
+        lower = np.tril_indices(a)
+        kron = kron[..., lower[0], lower[1], :, :][..., lower[0], lower[1]]
+        kron[..., lower[0] == lower[1], :] *= 0.5  # Λ_kk counted once
+        ee = np.swapaxes(kron, -1, -2) @ state["ee"]  # (Q, P, a (a + 1) / 2, T)
         eo = np.swapaxes(B, -1, -2) @ state["eo"]  # (Q, P, a, 3 T)
         me = A @ state["me"] + b[..., None]  # (Q, P, a, T)
         mq = _left_matrix(qA) @ state["mq"]  # (Q, P, 4, T)
@@ -422,7 +425,7 @@ class PoseGMRFusion:
         return (
             first(np.moveaxis(me, (0, 2), (2, 0))),
             first(np.moveaxis(mq, (0, 2), (2, 0))),
-            first(np.moveaxis(ee.reshape(Q, P, a, a, T), (0, 1), (3, 2))),
+            np.moveaxis(ee, (0, 2), (2, 0))[_full_from_lower(a)],  # (a, a, P, Q, T)
             first(np.moveaxis(eo.reshape(Q, P, a, 3, T), (0, 1), (3, 2))),
             state["oo"],
         )
@@ -439,6 +442,13 @@ class PoseGMRFusion:
             np.moveaxis(mu_q, 0, -1),
             None if cov is None else np.moveaxis(cov, (0, 1), (-2, -1)),
         )
+
+
+def _full_from_lower(a):
+    """Indices ``(a, a)`` of each entry of a symmetric matrix in its lower triangle's list."""
+    index = np.zeros((a, a), dtype=int)
+    index[np.tril_indices(a)] = np.arange(a * (a + 1) // 2)
+    return np.maximum(index, index.T)
 
 
 def _left_matrix(p):

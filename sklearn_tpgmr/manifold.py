@@ -482,8 +482,9 @@ def _qmul_soa(p, q):
     )
 
 
-def _relative_soa(base, q):
-    """``base⁻¹ ⊗ q`` with components first, on the hemisphere ``w >= 0`` (``(4, ...)``)."""
+def _relative_soa(base, q, canonical=True):
+    """``base⁻¹ ⊗ q`` with components first ``(4, ...)``, on the hemisphere ``w >= 0`` unless
+    ``canonical`` is false."""
     bx, by, bz, bw = base
     qx, qy, qz, qw = q
     w = bw * qw + bx * qx + by * qy + bz * qz
@@ -495,7 +496,8 @@ def _relative_soa(base, q):
             w,
         ]
     )
-    np.negative(r, out=r, where=w < 0)  # q and -q: the same relative rotation
+    if canonical:
+        np.negative(r, out=r, where=w < 0)  # q and -q: the same relative rotation
     return r
 
 
@@ -561,15 +563,23 @@ def _frechet_mean_soa(q, w, tol=FRECHET_TOL, max_iter=_MAX_ITER):
     The same Newton steps from the heaviest point; the Hessian's ``(θ/2) cot(θ/2)`` is
     ``half · w / s`` from the log map's own half-angle (no tangent to evaluate).
     """
-    start = np.argmax(w, axis=0)[None, None]
-    mu = np.take_along_axis(q, start, axis=1)  # (4, 1, ...)
+    n, batch = q.shape[1], q.shape[2:]
+    flat = q.reshape(4, n, -1)
+    start = np.argmax(w.reshape(n, -1), axis=0)
+    mu = flat[:, start, np.arange(flat.shape[-1])].reshape((4, 1) + batch)
     previous = None
     for _ in range(max_iter):
-        r = _relative_soa(mu, q)
-        u, half, s = _rotvec_soa(r)
+        # The log map of _rotvec_soa, its sign flip on the (n, ...) factor rather than on r.
+        r = _relative_soa(mu, q, canonical=False)
+        s = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+        w_abs = np.abs(r[3])
+        half = np.arctan2(s, w_abs)
+        inv_s = 1.0 / np.maximum(s, 1e-300)
+        factor = 2.0 * half * inv_s
+        u = r[:3] * np.where(r[3] < 0, -factor, factor)
         grad = (w * u).sum(axis=1)  # (3, ...)
         theta2 = 4.0 * half * half
-        a = np.where(s > 1e-300, half * r[3] / np.maximum(s, 1e-300), 1.0)
+        a = np.where(s > 1e-300, half * w_abs * inv_s, 1.0)
         with np.errstate(divide="ignore", invalid="ignore"):
             b = np.where(theta2 < 1e-8, 1.0 / 12.0 + theta2 / 720.0, (1.0 - a) / theta2)
         a = np.maximum(a, 0.1)  # at half a turn from a point the curvature term vanishes

@@ -316,3 +316,22 @@ def test_manifold_product_is_the_per_cell_gauss_newton(n_frames):
     # Without covariances, the same means.
     e2, q2, none = manifold_product(means_e, quats, prec, weights, return_cov=False)
     assert none is None and np.array_equal(e2, mu_e) and np.array_equal(q2, mu_q)
+
+
+@pytest.mark.parametrize("fusion", ["product", "gmr"])
+def test_chunked_predictions_equal_one_query_at_a_time(pick, fusion, monkeypatch):
+    """Chunks of 7 queries (batch_size) and, for "product", GMR sub-chunks of 4: the same
+    trajectories and covariances as each query alone (to the iterations' 1e-12 tolerance)."""
+    from sklearn_tpgmr import _pose_fusion
+
+    T = pick.X.shape[1]
+    monkeypatch.setattr(_pose_fusion, "GMR_ELEMENTS", 3 * T * 4)
+    model = TPGMR(n_components=3, orientation=3, fusion=fusion, batch_size=7)
+    model.fit(pick.X, pick.frames)
+    queries = make_pick(n_demos=17, random_state=5).frames
+    y, cov = model.predict(queries, return_cov=True)
+    assert y.shape == (17, T, 8) and cov.shape == (17, T, 7, 7)
+    for i in range(17):
+        y1, cov1 = model.predict(queries[i : i + 1], return_cov=True)
+        assert np.abs(y[i] - y1[0]).max() < 1e-10
+        assert np.abs(cov[i] - cov1[0]).max() < 1e-10 * np.abs(cov1).max()
