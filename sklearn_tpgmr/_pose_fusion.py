@@ -121,7 +121,11 @@ def product_soa(me, mq, L_ee, L_eo, L_oo, return_cov=True):
     mu0 = G.ldl_solve_soa(F, (L_ee * me[None]).sum(axis=(1, 2)))  # the Euclidean product
     Gq = G.ldl_solve_soa(F, L_eo)  # (a, 3, P, N)
     avec = (L_oe * (me - mu0[:, None])[None]).sum(axis=1)  # (3, P, N)
-    B = -(L_oe[:, :, None, :, None] * Gq[None, :, :, None]).sum(axis=1)  # (3, 3, P, P, N)
+    B = np.empty((3, 3, P) + Gq.shape[2:])  # (3, 3, P, P, N): -Σ_k (Λ^p_oe)_ik (G_q)_kj
+    np.multiply(L_oe[:, 0, None, :, None], Gq[0, None, :, None], out=B)
+    for k in range(1, a):
+        B += L_oe[:, k, None, :, None] * Gq[k, None, :, None]
+    np.negative(B, out=B)
     for p in range(P):
         B[:, :, p, p] += L_oo[:, :, p]
     # Start at the factor with the most precise orientation (weighted): the product is near it,
