@@ -351,10 +351,11 @@ _UNIT_FACTORS = (1e-3, 1e-2, 1e-1, 10.0, 100.0, 1000.0)
 
 def _nearest_distance(origins, points):
     """Median over the origins of the distance to the nearest point."""
-    diff = origins[:, None, :] - points[None, :, :]
+    # Coordinates first, so that the broadcast subtraction runs along the points.
+    diff = origins.T[:, :, None] - np.ascontiguousarray(points.T)[:, None, :]
     # The root of the smallest squared distance is the smallest distance (the square root is
     # monotone and correctly rounded): one root per origin instead of one per pair.
-    nearest = np.sort(np.sqrt(np.minimum.reduce(np.add.reduce(diff * diff, axis=-1), axis=1)))
+    nearest = np.sort(np.sqrt(np.minimum.reduce(np.add.reduce(diff * diff, axis=0), axis=1)))
     half = len(nearest) // 2
     # np.median's value (the middle one, or the mean of the two), without its machinery.
     return float(nearest[half] if len(nearest) % 2 else (nearest[half - 1] + nearest[half]) / 2)

@@ -217,7 +217,8 @@ def _repair(design, data, weights, augmented, n_iter, reseeds, spent):
         root = factor.diagonal(0, -2, -1)[..., 1:]
         centred = augmented[..., 0, 1:]
         diag = augmented.diagonal(0, -2, -1)[..., 1:] - centred * centred
-        if _clearly_regular(root, diag) and not (weights * N < _MIN_COUNT).any():
+        # No component empty: the smallest prior's count is enough (w -> w N is monotone).
+        if _clearly_regular(root, diag) and float(np.minimum.reduce(weights)) * N >= _MIN_COUNT:
             return weights, augmented, factor, _log_det(root)
     means, covariances = design.parameters(augmented)
     bad, singular, log_det = _degenerate(
