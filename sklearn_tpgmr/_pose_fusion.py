@@ -108,42 +108,22 @@ def product_soa(me, mq, L_ee, L_eo, L_oo, return_cov=True):
     ``(D, D, ...)``.
 
     The Euclidean block enters the fixed point of Gauss-Newton linearly (its transport is the
-    identity), so it is eliminated exactly: at every orientation estimate the Euclidean mean is
-    ``μ_e = μ⁰ + Σ_q G_q u_q`` (``μ⁰`` the Euclidean product, ``G_q = Λ_ee⁻¹ Λ^q_eo``, ``u_q``
-    the tangent vector from the estimate to factor ``q``'s orientation), and the orientation
-    iterates on the Schur complement ``S = Σ_pq R_p B_pq R_qᵀ`` of the transported precision.
-    The fixed point is the full iteration's; ``S`` is rebuilt while steps are large and kept
-    once they are small (it only sets the rate).
+    identity), so it is eliminated exactly (:func:`_eliminate_euclidean`) and the orientation
+    iterates alone on the residual :func:`_orientation_residual`. The first step is
+    Gauss-Newton's, on the Schur complement ``S = Σ_pq R_p B_pq R_qᵀ`` of the transported
+    precision (its model holds far from the answer); later ones are Newton's, on the exact
+    Jacobian of the residual (:func:`_newton_jacobian`: quadratic convergence where
+    Gauss-Newton's rate is ~1e-2), the matrix kept once the steps are small.
     """
-    a, P = me.shape[0], me.shape[1]
-    L_oe = np.swapaxes(L_eo, 0, 1)
-    F = G.ldl_soa(L_ee.sum(axis=2), "product precision")
-    mu0 = G.ldl_solve_soa(F, (L_ee * me[None]).sum(axis=(1, 2)))  # the Euclidean product
-    Gq = G.ldl_solve_soa(F, L_eo)  # (a, 3, P, N)
-    avec = (L_oe * (me - mu0[:, None])[None]).sum(axis=1)  # (3, P, N)
-    B = np.empty((3, 3, P) + Gq.shape[2:])  # (3, 3, P, P, N): -Σ_k (Λ^p_oe)_ik (G_q)_kj
-    np.multiply(L_oe[:, 0, None, :, None], Gq[0, None, :, None], out=B)
-    for k in range(1, a):
-        B += L_oe[:, k, None, :, None] * Gq[k, None, :, None]
-    np.negative(B, out=B)
-    for p in range(P):
-        B[:, :, p, p] += L_oo[:, :, p]
+    a = me.shape[0]
+    F, mu0, Gq, avec, B = _eliminate_euclidean(me, L_ee, L_eo, L_oo)
     # Start at the factor with the most precise orientation (weighted): the product is near it,
     # and from a factor far from the answer (up to half a turn) Gauss-Newton can stall elsewhere.
     start = np.broadcast_to(np.argmax(_det3_soa(L_oo), axis=0), mq.shape[2:])
     mu = np.take_along_axis(mq, start[None, None], axis=1)[:, 0]
     step_matrix, rebuild, previous = None, True, None
     for _ in range(_MAX_ITER):
-        r = _relative_soa(mu[:, None], mq)  # (4, P, N), w >= 0
-        u, half, s = _rotvec_soa(r)
-        v = avec.copy()
-        for q in range(P):  # v_p = a_p + Σ_q B_pq u_q
-            for j in range(3):
-                v += B[:, j, :, q] * u[j, q]
-        eta = _rotate_half_soa(r, v).sum(axis=1)
-        # The first step is Gauss-Newton's (its model holds far from the answer); later ones
-        # are Newton's on η, whose exact Jacobian converges quadratically where Gauss-Newton's
-        # rate is ~1e-2; the matrix is kept once the steps are small.
+        eta, r, u, half, s, v = _orientation_residual(mu, mq, avec, B)
         if step_matrix is None:
             step_matrix = _inverse3_soa(_schur(B, _half_matrix_soa(r)))
         elif rebuild:
@@ -170,6 +150,45 @@ def product_soa(me, mq, L_ee, L_eo, L_oo, return_cov=True):
     cov[a:, :a] = np.swapaxes(cov_eo, 0, 1)
     cov[a:, a:] = cov_oo
     return mu_e, mu, 0.5 * (cov + np.swapaxes(cov, 0, 1))
+
+
+def _eliminate_euclidean(me, L_ee, L_eo, L_oo):
+    """The Euclidean block of the product solved for any orientation estimate.
+
+    Where Gauss-Newton stops, its Euclidean rows give ``μ_e = μ⁰ + Σ_q G_q u_q`` (``μ⁰`` the
+    Euclidean product, ``G_q = Λ_ee⁻¹ Λ^q_eo``, ``u_q`` the tangent vector from the estimate to
+    factor ``q``'s orientation); its orientation rows then read ``Σ_p R_p v_p = 0`` with
+    ``v_p = a_p + Σ_q B_pq u_q``, ``a_p = Λ^p_oe (m_p - μ⁰)``,
+    ``B_pq = δ_pq Λ^p_oo - Λ^p_oe G_q``. Returns the LDLᵀ factors of ``Λ_ee``, ``μ⁰``, ``G``
+    ``(a, 3, P, ...)``, ``a`` ``(3, P, ...)`` and ``B`` ``(3, 3, P, P, ...)``.
+    """
+    a, P = me.shape[0], me.shape[1]
+    L_oe = np.swapaxes(L_eo, 0, 1)
+    F = G.ldl_soa(L_ee.sum(axis=2), "product precision")
+    mu0 = G.ldl_solve_soa(F, (L_ee * me[None]).sum(axis=(1, 2)))  # the Euclidean product
+    Gq = G.ldl_solve_soa(F, L_eo)
+    avec = (L_oe * (me - mu0[:, None])[None]).sum(axis=1)
+    B = np.empty((3, 3, P) + Gq.shape[2:])  # -Σ_k (Λ^p_oe)_ik (G_q)_kj, then + Λ^p_oo
+    np.multiply(L_oe[:, 0, None, :, None], Gq[0, None, :, None], out=B)
+    for k in range(1, a):
+        B += L_oe[:, k, None, :, None] * Gq[k, None, :, None]
+    np.negative(B, out=B)
+    for p in range(P):
+        B[:, :, p, p] += L_oo[:, :, p]
+    return F, mu0, Gq, avec, B
+
+
+def _orientation_residual(mu, mq, avec, B):
+    """``η = Σ_p R_p v_p`` at the orientation estimate ``mu`` ``(4, ...)``, with the relative
+    rotations ``r_p = μ⁻¹ ⊗ m_p`` (``w >= 0``), their rotation vectors ``u_p``, half-angles,
+    sines and ``v`` (what :func:`_newton_jacobian` needs)."""
+    r = _relative_soa(mu[:, None], mq)  # (4, P, ...)
+    u, half, s = _rotvec_soa(r)
+    v = avec.copy()
+    for q in range(mq.shape[1]):  # v_p = a_p + Σ_q B_pq u_q
+        for j in range(3):
+            v += B[:, j, :, q] * u[j, q]
+    return _rotate_half_soa(r, v).sum(axis=1), r, u, half, s, v
 
 
 def _newton_jacobian(B, r, u, half, s, v):

@@ -335,3 +335,36 @@ def test_chunked_predictions_equal_one_query_at_a_time(pick, fusion, monkeypatch
         y1, cov1 = model.predict(queries[i : i + 1], return_cov=True)
         assert np.abs(y[i] - y1[0]).max() < 1e-10
         assert np.abs(cov[i] - cov1[0]).max() < 1e-10 * np.abs(cov1).max()
+
+
+def test_newton_jacobian_of_the_product_is_the_finite_difference_one():
+    """The product's Newton matrix (SO(3)'s left / right Jacobians written out) against central
+    differences of the orientation residual along μ ⊗ exp(h e_i), for estimates up to 0.8 rad
+    from factors around half a turn, three frames, random coupling."""
+    from sklearn_tpgmr import _pose_fusion as PF
+
+    rng = np.random.default_rng(12)
+    N, P, a = 20, 3, 4
+    centre = Rotation.from_rotvec(np.r_[[[0.0, 0.0, np.pi - 1e-3]] * 10, rng.normal(size=(10, 3))])
+    mq = np.stack(
+        [(centre * Rotation.from_rotvec(0.4 * rng.normal(size=(N, 3)))).as_quat() for _ in range(P)]
+    )  # (P, N, 4)
+    X = rng.normal(scale=0.4, size=(N, P, a + 3, a + 3))
+    prec = np.linalg.inv(X @ np.swapaxes(X, -1, -2) + 0.05 * np.eye(a + 3))
+    L = np.moveaxis(prec, (0, 1), (-1, -2))  # (D, D, P, N)
+    me = rng.normal(size=(a, P, N))
+    mq = np.moveaxis(mq, -1, 0)  # (4, P, N)
+    _, _, _, avec, B = PF._eliminate_euclidean(me, L[:a, :a], L[:a, a:], L[a:, a:])
+    mu = np.moveaxis(
+        (centre * Rotation.from_rotvec(0.3 * rng.normal(size=(N, 3)))).as_quat(), -1, 0
+    )
+    eta, r, u, half, s, v = PF._orientation_residual(mu, mq, avec, B)
+    J = PF._newton_jacobian(B, r, u, half, s, v)  # (3, 3, N)
+    h = 1e-6
+    for i in range(3):
+        delta = np.zeros((3, N))
+        delta[i] = h
+        plus = PF._orientation_residual(PF._qmul_soa(mu, PF._exp_soa(delta)), mq, avec, B)[0]
+        minus = PF._orientation_residual(PF._qmul_soa(mu, PF._exp_soa(-delta)), mq, avec, B)[0]
+        numeric = (plus - minus) / (2 * h)
+        assert np.abs(J[:, i] - numeric).max() < 1e-8 * np.abs(J).max()  # measured: 2e-10
