@@ -208,6 +208,8 @@ class QuadraticDesign:
 
     def sums(self, resp):
         """``resp @ Φᵀ`` (K, C) of responsibilities ``(K, N)`` (hard or soft)."""
+        if self._phi is not None:
+            return resp @ self._phi.T
         sums = np.zeros((resp.shape[0], self.n_columns))
         for start, stop, phi in self._blocks():
             sums += resp[:, start:stop] @ phi.T

@@ -90,7 +90,7 @@ def _diagonal(reg_covar, D):
 def _init_time(data, n_components, reg_covar, design=None):
     """PbDlib's time-based initialisation: K equal time bins, ``edge_i <= t < edge_{i+1}``."""
     t = data[:, 0, 0]
-    edges = np.linspace(t.min(), t.max(), n_components + 1)
+    edges = np.linspace(np.minimum.reduce(t), np.maximum.reduce(t), n_components + 1)
     labels = np.searchsorted(edges, t, side="right") - 1  # the last stamp falls in bin K: no bin
     counts = np.bincount(labels, minlength=n_components + 1)[:n_components]
     if np.any(counts < 2):

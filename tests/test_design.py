@@ -174,7 +174,7 @@ def test_narrow_components_lose_at_most_the_bound_of_their_distance_to_the_mean(
     # Fifteen components a millimetre wide along trajectories a metre long, barely regularised:
     # the second moments about the data's mean lose up to eps · |μ - mean|²_Λ ≈ 2e-16 · 2.5e5
     # ≈ 6e-11 of each covariance entry's scale (σ_i σ_j), the one place where the design is less
-    # exact than the two-pass reference (measured 1.4e-11; the two-pass code: 9e-14).
+    # exact than the two-pass reference (measured 6e-12; the two-pass code: 9e-14).
     X, F = make_demos(8, 200, n_features=2, n_frames=2, noise=1e-3)
     times = np.linspace(0, 1, 200)
     kw = dict(n_components=15, reg_covar=1e-8, max_iter=100)
