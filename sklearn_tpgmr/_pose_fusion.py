@@ -21,16 +21,8 @@ frame at fit time, moves each step's Gaussian and multiplies over frames.
 import numpy as np
 
 from . import _gaussian as G
+from . import _manifold_soa as S
 from .manifold import (
-    _cross_soa,
-    _exp_soa,
-    _frechet_mean_soa,
-    _half_matrix_soa,
-    _qmul_soa,
-    _relative_soa,
-    _rotate_half_soa,
-    _rotvec_soa,
-    _steps_converged,
     continuous_sign,
     log_map,
     quat_multiply,
@@ -125,22 +117,22 @@ def product_soa(me, mq, L_ee, L_eo, L_oo, return_cov=True):
     for _ in range(_MAX_ITER):
         eta, r, u, half, s, v = _orientation_residual(mu, mq, avec, B)
         if step_matrix is None:
-            step_matrix = _inverse3_soa(_schur(B, _half_matrix_soa(r)))
+            step_matrix = _inverse3_soa(_schur(B, S.half_matrix(r)))
         elif rebuild:
             step_matrix = -_inverse3_soa(_newton_jacobian(B, r, u, half, s, v))
         step = (step_matrix * eta[None]).sum(axis=1)
-        mu = _qmul_soa(mu, _exp_soa(step))
+        mu = S.quat_multiply(mu, S.exp_quat(step))
         largest = np.abs(step).max(initial=0.0)
-        if _steps_converged(largest, previous):
+        if S.steps_converged(largest, previous):
             break
         rebuild, previous = largest > _REBUILD, largest
-    r = _relative_soa(mu[:, None], mq)
-    u = _rotvec_soa(r)[0]
+    r = S.relative_rotation(mu[:, None], mq)
+    u = S.rotation_vectors(r)[0]
     mu_e = mu0 + (Gq * u[None]).sum(axis=(1, 2))
     if not return_cov:
         return mu_e, mu, None
     # Block inverse of the transported precision through its Schur complement.
-    R = _half_matrix_soa(r)
+    R = S.half_matrix(r)
     cov_oo = G.ldl_inv_soa(G.ldl_soa(_schur(B, R), "product precision"))
     H = (Gq[:, None] * R[None]).sum(axis=(2, 3))  # Λ_ee⁻¹ Λ_eo, (a, 3, N)
     cov_eo = -(H[:, :, None] * cov_oo[None]).sum(axis=1)
@@ -182,13 +174,13 @@ def _orientation_residual(mu, mq, avec, B):
     """``η = Σ_p R_p v_p`` at the orientation estimate ``mu`` ``(4, ...)``, with the relative
     rotations ``r_p = μ⁻¹ ⊗ m_p`` (``w >= 0``), their rotation vectors ``u_p``, half-angles,
     sines and ``v`` (what :func:`_newton_jacobian` needs)."""
-    r = _relative_soa(mu[:, None], mq)  # (4, P, ...)
-    u, half, s = _rotvec_soa(r)
+    r = S.relative_rotation(mu[:, None], mq)  # (4, P, ...)
+    u, half, s = S.rotation_vectors(r)
     v = avec.copy()
     for q in range(mq.shape[1]):  # v_p = a_p + Σ_q B_pq u_q
         for j in range(3):
             v += B[:, j, :, q] * u[j, q]
-    return _rotate_half_soa(r, v).sum(axis=1), r, u, half, s, v
+    return S.rotate_half(r, v).sum(axis=1), r, u, half, s, v
 
 
 def _newton_jacobian(B, r, u, half, s, v):
@@ -212,8 +204,8 @@ def _newton_jacobian(B, r, u, half, s, v):
     m2 = beta + b2 - 0.5 * b1 - theta2 * beta * b2
     N, M = _poly_skew(u, theta2, -0.5, beta), _poly_skew(u, theta2, m1, m2)
     BN = (B[:, :, None] * N[None, :, :, None]).sum(axis=(1, 4))  # Σ_q B_pq N_q: (3, 3, P, ...)
-    inner = 0.5 * np.stack([_cross_soa(v, M[:, j]) for j in range(3)], axis=1) - BN
-    return (_half_matrix_soa(r)[:, :, None] * inner[None]).sum(axis=(1, 3))
+    inner = 0.5 * np.stack([S.cross(v, M[:, j]) for j in range(3)], axis=1) - BN
+    return (S.half_matrix(r)[:, :, None] * inner[None]).sum(axis=(1, 3))
 
 
 def _poly_skew(u, theta2, c1, c2):
@@ -303,10 +295,10 @@ def manifold_gmr(log_weights, mean_e, mean_q, cov, times, return_cov=True):
     norm = np.sqrt(g[e] * g[e] + g[e + 1] * g[e + 1] + g[e + 2] * g[e + 2])  # (K, ..., S)
     mu_k = first(mean_q, (-1, -2), (0, 1))  # (4, K, ..., S)
     axis = np.concatenate([g[e:] / np.maximum(norm, 1e-300), np.zeros((1,) + norm.shape)])
-    nu = _qmul_soa(mu_k, axis)
+    nu = S.quat_multiply(mu_k, axis)
     phi = 0.5 * norm * dt
     points = np.cos(phi) * mu_k + np.sin(phi) * nu  # (4, K, ..., T)
-    out_q = _frechet_mean_soa(points, h)
+    out_q = S.frechet_mean(points, h)
     out_e, out_q = first(out_e, 0, -1), first(out_q, 0, -1)
     if not return_cov:
         return out_e, out_q, None

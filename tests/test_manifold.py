@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
-import sklearn_tpgmr.manifold as M
+import sklearn_tpgmr._manifold_soa as S
 from sklearn_tpgmr.manifold import (
     canonical_sign,
     continuous_sign,
@@ -144,26 +144,24 @@ def test_components_first_maps_are_scipys_including_near_half_turns():
     rng = np.random.default_rng(7)
     base, q, qb, qq = _near_half_turns(60, rng)
     relative = base.inv() * q
-    r = M._relative_soa(qb.T, qq.T)
+    r = S.relative_rotation(qb.T, qq.T)
     assert np.all(r[3] >= 0)
     assert np.allclose(r.T, canonical_sign(relative.as_quat()), rtol=0, atol=1e-15)
-    u, half, s = M._rotvec_soa(r)
+    u, half, s = S.rotation_vectors(r)
     assert np.allclose(u.T, relative.as_rotvec(), rtol=0, atol=1e-12)
     assert np.allclose(2 * half, relative.magnitude(), rtol=0, atol=1e-12)
     # The transport at half the relative rotation, as a matrix and applied to vectors.
     x = rng.normal(size=(3, 60))
     half_turn = Rotation.from_rotvec(0.5 * relative.as_rotvec()).as_matrix()
-    assert np.allclose(np.moveaxis(M._half_matrix_soa(r), (0, 1), (-2, -1)), half_turn, atol=1e-12)
-    assert np.allclose(
-        M._rotate_half_soa(r, x).T, np.einsum("nij,jn->ni", half_turn, x), atol=1e-12
-    )
+    assert np.allclose(np.moveaxis(S.half_matrix(r), (0, 1), (-2, -1)), half_turn, atol=1e-12)
+    assert np.allclose(S.rotate_half(r, x).T, np.einsum("nij,jn->ni", half_turn, x), atol=1e-12)
     # Products, exp (angles up to 2π and zero).
     expected = (Rotation.from_quat(qb) * Rotation.from_quat(qq)).as_quat()
     assert np.allclose(
-        canonical_sign(M._qmul_soa(qb.T, qq.T).T), canonical_sign(expected), atol=1e-15
+        canonical_sign(S.quat_multiply(qb.T, qq.T).T), canonical_sign(expected), atol=1e-15
     )
     v = rng.normal(size=(60, 3)) * np.r_[0.0, 1e-12, np.linspace(0.1, 2 * np.pi, 58)][:, None]
-    assert np.allclose(M._exp_soa(v.T).T, Rotation.from_rotvec(v).as_quat(), rtol=0, atol=1e-15)
+    assert np.allclose(S.exp_quat(v.T).T, Rotation.from_rotvec(v).as_quat(), rtol=0, atol=1e-15)
 
 
 def test_components_first_frechet_mean_is_the_written_out_gauss_newton():
@@ -177,7 +175,7 @@ def test_components_first_frechet_mean_is_the_written_out_gauss_newton():
     q = np.stack([p.as_quat() for p in points]) * rng.choice([-1.0, 1.0], size=(5, 40, 1))
     w = rng.uniform(0.01, 1.0, size=(5, 40))
     w /= w.sum(axis=0)
-    mean = M._frechet_mean_soa(np.moveaxis(q, -1, 0), w).T
+    mean = S.frechet_mean(np.moveaxis(q, -1, 0), w).T
     for b in range(40):
         rots = Rotation.from_quat(q[:, b])
         ref = frechet(rots, w[:, b], rots[int(np.argmax(w[:, b]))]).as_quat()

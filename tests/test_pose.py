@@ -341,6 +341,7 @@ def test_newton_jacobian_of_the_product_is_the_finite_difference_one():
     """The product's Newton matrix (SO(3)'s left / right Jacobians written out) against central
     differences of the orientation residual along μ ⊗ exp(h e_i), for estimates up to 0.8 rad
     from factors around half a turn, three frames, random coupling."""
+    from sklearn_tpgmr import _manifold_soa as S
     from sklearn_tpgmr import _pose_fusion as PF
 
     rng = np.random.default_rng(12)
@@ -364,7 +365,7 @@ def test_newton_jacobian_of_the_product_is_the_finite_difference_one():
     for i in range(3):
         delta = np.zeros((3, N))
         delta[i] = h
-        plus = PF._orientation_residual(PF._qmul_soa(mu, PF._exp_soa(delta)), mq, avec, B)[0]
-        minus = PF._orientation_residual(PF._qmul_soa(mu, PF._exp_soa(-delta)), mq, avec, B)[0]
+        plus = PF._orientation_residual(S.quat_multiply(mu, S.exp_quat(delta)), mq, avec, B)[0]
+        minus = PF._orientation_residual(S.quat_multiply(mu, S.exp_quat(-delta)), mq, avec, B)[0]
         numeric = (plus - minus) / (2 * h)
         assert np.abs(J[:, i] - numeric).max() < 1e-8 * np.abs(J).max()  # measured: 2e-10

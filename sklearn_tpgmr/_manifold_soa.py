@@ -1,0 +1,169 @@
+"""Unit quaternions entry by entry: the hot-path maps of the pose reproduction (private).
+
+The reproduction maps millions of quaternions per call. With the components as the leading axis
+(``q[0..3]`` = x, y, z, w of every quaternion, any batch shape after it) each map is a few dozen
+element-wise operations over the whole batch, with no small trailing axes and no einsum: the
+layout of :mod:`sklearn_tpgmr._gaussian`'s unrolled algebra. Conventions are
+:mod:`sklearn_tpgmr.manifold`'s (body-frame tangent vectors in rotation-vector units);
+``tests/test_manifold.py`` ties every map to scipy's rotations and to
+``benchmarks/reference_pose.py``.
+"""
+
+import numpy as np
+
+from .manifold import _MAX_ITER, FRECHET_TOL
+
+
+def quat_multiply(p, q):
+    """``p ⊗ q`` with components first: ``(4, ...)`` arrays (or sequences of four arrays)."""
+    px, py, pz, pw = p
+    qx, qy, qz, qw = q
+    return np.stack(
+        [
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+            pw * qw - px * qx - py * qy - pz * qz,
+        ]
+    )
+
+
+def relative_rotation(base, q, canonical=True):
+    """``base⁻¹ ⊗ q`` with components first ``(4, ...)``, on the hemisphere ``w >= 0`` unless
+    ``canonical`` is false."""
+    bx, by, bz, bw = base
+    qx, qy, qz, qw = q
+    w = bw * qw + bx * qx + by * qy + bz * qz
+    r = np.stack(
+        [
+            bw * qx - bx * qw - by * qz + bz * qy,
+            bw * qy + bx * qz - by * qw - bz * qx,
+            bw * qz - bx * qy + by * qx - bz * qw,
+            w,
+        ]
+    )
+    if canonical:
+        np.negative(r, out=r, where=w < 0)  # q and -q: the same relative rotation
+    return r
+
+
+def rotation_vectors(r):
+    """Rotation vectors ``(3, ...)`` of quaternions ``r`` with ``w >= 0``, and their half-angles.
+
+    ``2 atan2(s, w) / s`` loses no precision as ``s -> 0`` (atan2 is accurate there); at
+    ``s == 0`` exactly the vector part is zero, so any finite factor gives the right result.
+    """
+    v = r[:3]
+    s = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    half = np.arctan2(s, r[3])
+    return v * (2.0 * half / np.maximum(s, 1e-300)), half, s
+
+
+def exp_quat(u):
+    """Quaternions ``exp(u) = (sin(θ/2) u / θ, cos(θ/2))`` ``(4, ...)`` of rotation vectors ``u``
+    ``(3, ...)``, ``θ = |u|``."""
+    theta = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    half = 0.5 * theta
+    factor = np.sin(half) / np.maximum(theta, 1e-300)  # u = 0: any factor (see rotation_vectors)
+    return np.concatenate([u * factor, np.cos(half)[None]])
+
+
+def rotate_half(r, x):
+    """``R x`` for ``R = exp(u / 2)``, ``u`` the rotation vector of ``r`` (``w >= 0``): the
+    transport of :func:`transport_matrix` without its trigonometry.
+
+    With ``r = (v, w)``: ``exp(u / 2) = (v, 1 + w) / sqrt(2 (1 + w))``, whose matrix is
+    ``I + [v]x + [v]x² / (1 + w)``. ``x`` ``(3, ...)`` broadcasts against ``r[0]``.
+    """
+    v = r[:3]
+    c = cross(v, x)
+    return x + c + cross(v, c) / (1.0 + r[3])
+
+
+def cross(a, b):
+    """Cross products of ``(3, ...)`` arrays."""
+    return np.stack(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def half_matrix(r):
+    """The matrices ``(3, 3, ...)`` of :func:`rotate_half`: ``I + [v]x + [v]x² / (1 + w)``."""
+    x, y, z, w = r
+    c = 1.0 / (1.0 + w)
+    xx, yy, zz = x * x * c, y * y * c, z * z * c
+    xy, xz, yz = x * y * c, x * z * c, y * z * c
+    return np.stack(
+        [
+            np.stack([1.0 - yy - zz, xy - z, xz + y]),
+            np.stack([xy + z, 1.0 - xx - zz, yz - x]),
+            np.stack([xz - y, yz + x, 1.0 - xx - yy]),
+        ]
+    )
+
+
+def frechet_mean(q, w, tol=FRECHET_TOL, max_iter=_MAX_ITER):
+    """:func:`~sklearn_tpgmr.manifold.frechet_mean` with components first: ``q``
+    ``(4, n, ...)``, weights ``w`` ``(n, ...)`` summing to one over the points' axis ``n``;
+    returns ``(4, ...)``.
+
+    The same Newton steps from the heaviest point; the Hessian's ``(θ/2) cot(θ/2)`` is
+    ``half · w / s`` from the log map's own half-angle (no tangent to evaluate).
+    """
+    n, batch = q.shape[1], q.shape[2:]
+    flat = q.reshape(4, n, -1)
+    start = np.argmax(w.reshape(n, -1), axis=0)
+    mu = flat[:, start, np.arange(flat.shape[-1])].reshape((4, 1) + batch)
+    previous = None
+    for _ in range(max_iter):
+        # The log map of rotation_vectors, its sign flip on the (n, ...) factor rather than on r.
+        r = relative_rotation(mu, q, canonical=False)
+        s = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+        w_abs = np.abs(r[3])
+        half = np.arctan2(s, w_abs)
+        inv_s = 1.0 / np.maximum(s, 1e-300)
+        factor = 2.0 * half * inv_s
+        u = r[:3] * np.where(r[3] < 0, -factor, factor)
+        grad = (w * u).sum(axis=1)  # (3, ...)
+        theta2 = 4.0 * half * half
+        a = np.where(s > 1e-300, half * w_abs * inv_s, 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            b = np.where(theta2 < 1e-8, 1.0 / 12.0 + theta2 / 720.0, (1.0 - a) / theta2)
+        a = np.maximum(a, 0.1)  # at half a turn from a point the curvature term vanishes
+        wb = w * b
+        wbu = wb * u  # (3, n, ...)
+        diag = (w * a).sum(axis=0)
+        H = [[(wbu[i] * u[j]).sum(axis=0) for j in range(i + 1)] for i in range(3)]
+        step = solve_sym3(H, diag, grad)
+        mu = quat_multiply(mu[:, 0], exp_quat(step))[:, None]
+        largest = np.abs(step).max(initial=0.0)
+        if steps_converged(largest, previous, tol):
+            break
+        previous = largest
+    return mu[:, 0]
+
+
+def steps_converged(largest, previous, tol=FRECHET_TOL):
+    """The stopping rule of the batched Newton iterations, on the largest step (radians).
+
+    Stop when it is below ``tol``, or when the steps contract (ratio ``ρ`` to the previous
+    largest step at most 1/2) and the distance to the fixed point that this linear rate
+    implies, ``ρ / (1 - ρ)`` times the last step, is below ``tol``.
+    """
+    if not largest > tol:
+        return True
+    if previous is None:
+        return False
+    rho = largest / previous
+    return bool(rho <= 0.5 and largest * rho / (1.0 - rho) <= tol)
+
+
+def solve_sym3(H, diag, g):
+    """``(H + diag I)⁻¹ g`` by the adjugate, ``H`` as its lower triangle ``H[i][j]`` (j <= i)."""
+    a, b, c = H[0][0] + diag, H[1][1] + diag, H[2][2] + diag
+    d, e, f = H[1][0], H[2][1], H[2][0]
+    A, B, C = b * c - e * e, a * c - f * f, a * b - d * d
+    D, E, F = f * e - d * c, d * f - a * e, d * e - b * f
+    inv_det = 1.0 / (a * A + d * D + f * F)
+    x, y, z = g
+    return np.stack([A * x + D * y + F * z, D * x + B * y + E * z, F * x + E * y + C * z]) * inv_det
