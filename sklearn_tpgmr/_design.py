@@ -103,7 +103,8 @@ class QuadraticDesign:
         self.shape, self.n_points = (P, D), N
         # One row per frame and dimension: every pass then runs along the points.
         self._points = np.ascontiguousarray(data.reshape(N, P * D).T)
-        self.centre = self._points.mean(axis=1).reshape(P, D)
+        # np.mean's own sum and division, without its Python wrapper.
+        self.centre = (np.add.reduce(self._points, axis=1) / N).reshape(P, D)
         self._layout = _layout(P, D)
         self.n_quadratic = self._layout["n_quadratic"]
         self.n_columns = self._layout["n_columns"]

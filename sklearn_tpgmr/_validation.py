@@ -203,10 +203,17 @@ def check_frames(
             f"{name} must be homogeneous transforms whose last row is {last_row.tolist()}; found "
             f"a last row {first.tolist()}."
         )
-    A = F[..., :d, :d]
-    if _well_conditioned(A.reshape(-1, d, d)):
-        return F
-    cond = np.linalg.cond(A.reshape(-1, d, d))
+    _check_condition(F[..., :d, :d].reshape(-1, d, d), name)
+    return F
+
+
+def _check_condition(A, name):
+    """Every orientation block ``A`` ``(n, d, d)`` invertible, its condition number below the
+    limit; the singular values only when the cheap bound of :func:`_well_conditioned` does not
+    clear."""
+    if _well_conditioned(A):
+        return
+    cond = np.linalg.cond(A)
     worst = float(np.max(np.where(np.isfinite(cond), cond, np.inf)))
     if not worst < MAX_FRAME_CONDITION:
         kind = "a singular" if not np.isfinite(worst) else "an ill-conditioned"
@@ -214,7 +221,6 @@ def check_frames(
             f"{name} has {kind} orientation block A (condition number {worst:.3g}, limit "
             f"{MAX_FRAME_CONDITION:.0e}); every frame must be an invertible affine transform."
         )
-    return F
 
 
 def _well_conditioned(A):
