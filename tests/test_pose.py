@@ -331,6 +331,7 @@ def test_chunked_predictions_equal_one_query_at_a_time(pick, fusion, monkeypatch
     queries = make_pick(n_demos=17, random_state=5).frames
     y, cov = model.predict(queries, return_cov=True)
     assert y.shape == (17, T, 8) and cov.shape == (17, T, 7, 7)
+    assert np.abs(np.linalg.norm(y[..., 3:7], axis=-1) - 1.0).max() < 1e-12  # unit quaternions
     for i in range(17):
         y1, cov1 = model.predict(queries[i : i + 1], return_cov=True)
         assert np.abs(y[i] - y1[0]).max() < 1e-10
