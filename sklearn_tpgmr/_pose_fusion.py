@@ -311,9 +311,10 @@ def manifold_gmr(log_weights, mean_e, mean_q, cov, times, return_cov=True):
     return out_e, out_q, G.symmetrize(np.einsum("...k,...kij->...ij", h, total))
 
 
-def _move_precision(prec, A, with_time):
-    """``Mᵀ Λ M`` with ``M = diag([1,] A⁻¹, I3)``: a precision moved by a frame."""
-    B = np.linalg.inv(A)
+def _move_precision(prec, A, with_time, B=None):
+    """``Mᵀ Λ M`` with ``M = diag([1,] A⁻¹, I3)``: a precision moved by a frame (``B = A⁻¹``
+    when the caller has it)."""
+    B = np.linalg.inv(A) if B is None else B
     D = prec.shape[-1]
     M = np.broadcast_to(np.eye(D), B.shape[:-2] + (D, D)).copy()
     o = 1 if with_time else 0
@@ -338,15 +339,17 @@ class PoseProductFusion:
         """``state`` for other time stamps."""
         return {**state, "times": times}
 
-    def move(self, state, A, b, qA):
-        """Components moved by frames ``A, b, q_A`` ``(Q, S, P, ...)``: ``(Q, S, K, P, ...)``."""
+    def move(self, state, A, b, qA, B=None):
+        """Components moved by frames ``A, b, q_A`` ``(Q, S, P, ...)`` (``B = A⁻¹`` when known):
+        ``(Q, S, K, P, ...)``."""
         A, b, qA = (x[:, :, None] for x in (A, b, qA))  # (Q, S, 1, P, ...)
+        B = None if B is None else B[:, :, None]
         mean_e = state["means_e"]  # (K, P, 1 + e)
         spatial = np.einsum("...ij,...j->...i", A, mean_e[..., 1:]) + b  # (Q, S, K, P, e)
         t = np.broadcast_to(mean_e[..., :1], spatial.shape[:-1] + (1,))
         moved_e = np.concatenate([t, spatial], axis=-1)
         moved_q = quat_multiply(qA, state["means_q"])
-        return moved_e, moved_q, _move_precision(state["precisions"], A, with_time=True)
+        return moved_e, moved_q, _move_precision(state["precisions"], A, True, B)
 
     def fuse(self, state, moved, weights, return_cov):
         """Canonical means ``(Q, T, e)``, ``(Q, T, 4)`` and covariances of the reproduction."""
@@ -406,8 +409,9 @@ class PoseGMRFusion:
         """``state`` for other time stamps (the frames' GMR outputs there)."""
         return self.prepare(layout, weights, means_e, means_q, covariances, reg_covar, times)
 
-    def move(self, state, A, b, qA):
-        """Each frame's per-step output moved by frames ``(Q, S, P, ...)``: entries-first means
+    def move(self, state, A, b, qA, B=None):
+        """Each frame's per-step output moved by frames ``(Q, S, P, ...)`` (``B = A⁻¹`` when
+        known): entries-first means
         ``(a, P, Q, T)``, ``(4, P, Q, T)`` and precision blocks (see :func:`product_soa`).
 
         Static frames (``S = 1``) move every step with the same matrices: the moved precisions
@@ -419,13 +423,13 @@ class PoseGMRFusion:
         if S > 1:  # moving frames: per step
             m_e = np.swapaxes(state["means_e"], 0, 1)  # (T, P, e)
             lead = (Q, T, P)
-            prec = _move_precision(np.swapaxes(state["precisions"], 0, 1), A, with_time=False)
+            prec = _move_precision(np.swapaxes(state["precisions"], 0, 1), A, False, B)
             L = _soa(prec, lead, (a + 3, a + 3)).reshape((a + 3, a + 3, P, Q, T))
             me = _soa(np.einsum("...ij,...j->...i", A, m_e) + b, lead, (a,))
             mq = _soa(quat_multiply(qA, np.swapaxes(state["means_q"], 0, 1)), lead, (4,))
             return (me.reshape(a, P, Q, T), mq.reshape(4, P, Q, T), L[:a, :a], L[:a, a:], L[a:, a:])
         A, b, qA = A[:, 0], b[:, 0], qA[:, 0]  # (Q, P, ...)
-        B = np.linalg.inv(A)
+        B = np.linalg.inv(A) if B is None else B[:, 0]
         # Λ'_ij = Σ_kl B_ki Λ_kl B_lj over the lower triangles (k >= l, i >= j) of both.
         kron = B[..., :, None, :, None] * B[..., None, :, None, :]  # [k, l, i, j] = B_ki B_lj
         kron = kron + np.swapaxes(kron, 2, 3)

@@ -144,10 +144,11 @@ class PoseKernel:
                 f"offsets zero; found a deviation of {off:.3g}. Build them with "
                 "frames.from_pose(position, rotation, n_extra_dims=n_features - 3)."
             )
-        A = np.linalg.inv(B[..., e[:, None], e])
+        B = B[..., e[:, None], e]
+        A = np.linalg.inv(B)
         b = np.einsum("...ij,...j->...i", A, c[..., e])
         qA = polar_rotation(A[..., :3, :3])
-        return self.base.move(state, A, b, qA)
+        return self.base.move(state, A, b, qA, B)
 
     def fuse(self, state, moved, weights, return_cov):
         """States and tangent covariances of the reproduction, in the user's layout."""
