@@ -11,8 +11,9 @@ Cases (reaching data: d = 2, P = 2, K = 3, 200 steps, unless stated):
 
 1. fit TPGMR on 4 demonstrations;
 2. fit AlphaTPGMR with ``gamma="auto"``;
-3. predict one query (latency), TPGMR and AlphaTPGMR;
-4. predict 10,000 queries in one call (throughput, peak memory);
+3. predict one query (latency), TPGMR and AlphaTPGMR; with ``return_cov=True`` in both fusion
+   orders (3c, 3d: the target is the ratio to the mean alone, shown as ``measured/target``);
+4. predict 10,000 queries in one call (throughput, peak memory), and 1,000 (4c);
 5. the paper's leave-one-out (PbDlib's ``Data02.mat`` when present) for TPGMR, AlphaTPGMR and
    MPGMM;
 6. large: 100 demonstrations x 1,000 steps, d = 7, P = 3, K = 8: fit, and 1,000 predictions;
@@ -66,11 +67,15 @@ TARGETS = {
     "3b": 60e-6,
     "4a": 60e-3,
     "4b": 0.5,
+    "4c": 8e-3,
     "6a": 30.0,
     "9a": 50e-6,
     "9b": 5e-3,
 }
 PEAK_TARGET_MB = {"4a": 500.0, "4b": 500.0}
+# Targets on a ratio instead of a time: predict with return_cov=True over the same call without
+# (one query), issue 19.
+RATIO_TARGETS = {"3c": 1.4, "3d": 1.4}
 
 CASES = []
 
@@ -105,16 +110,24 @@ def peak_mb(fn):
         tracemalloc.stop()
 
 
-def row(case_id, what, times, peak=None, ref=None, ref_note="", note="", data="reaching"):
-    """One result: median, spread, peak memory, reference time and the ratio."""
+def row(
+    case_id, what, times, peak=None, ref=None, ref_note="", note="", data="reaching", ratio=None
+):
+    """One result: median, spread, peak memory, reference time and the ratio.
+
+    ``ratio``: for a case whose target is a ratio (``RATIO_TARGETS``), the measured one.
+    """
     med = statistics.median(times)
     q = np.percentile(times, [25, 75]) if len(times) > 1 else (times[0], times[0])
     ref_med = None if ref is None else statistics.median(ref)
     target = TARGETS.get(case_id)
     peak_target = PEAK_TARGET_MB.get(case_id)
+    ratio_target = RATIO_TARGETS.get(case_id)
     met = None
     if target is not None:
         met = bool(med <= target) and (peak_target is None or (peak or 0) <= peak_target)
+    if ratio_target is not None:
+        met = ratio is not None and bool(ratio <= ratio_target)
     return {
         "case": case_id,
         "what": what,
@@ -130,6 +143,8 @@ def row(case_id, what, times, peak=None, ref=None, ref_note="", note="", data="r
         "speedup": None if ref_med is None else ref_med / med,
         "target_s": target,
         "peak_target_mb": peak_target,
+        "ratio": ratio,
+        "ratio_target": ratio_target,
         "met": met,
         "note": note,
     }
@@ -210,6 +225,24 @@ def predict_one(cfg):
         ref = timed(lambda m=ref_model, w=w: R.predict(m, q, None, w), cfg["ref_repeats"])
         peak = peak_mb(lambda model=model: model.predict(q))
         out.append(row(cid, f"predict 1 query, {cls.__name__}", times_, peak, ref))
+    # return_cov=True against the same call without, in both fusion orders (a ratio target);
+    # mean-only and with-covariance calls alternate so that both see the same machine.
+    for cid, fusion in (("3c", "product"), ("3d", "gmr")):
+        model = TPGMR(fusion=fusion).fit(X, F)
+        mean_only, with_cov = [], []
+        for _ in range(cfg["repeats"]):
+            mean_only += timed(lambda model=model: model.predict(q), 20, warmup=5)
+            with_cov += timed(lambda model=model: model.predict(q, return_cov=True), 20, warmup=5)
+        ratio = statistics.median(with_cov) / statistics.median(mean_only)
+        ref_model = R.fit_tpgmr(X, F, times, fusion=fusion)
+        ref = timed(lambda m=ref_model: R.predict(m, q), cfg["ref_repeats"])
+        peak = peak_mb(lambda model=model: model.predict(q, return_cov=True))
+        note = (
+            f"return_cov=True {ratio:.2f}x the mean alone "
+            f"({statistics.median(mean_only) * 1e6:.0f} us; target 1.4x)"
+        )
+        what = f"1 query + cov, TPGMR {fusion}"
+        out.append(row(cid, what, with_cov, peak, ref, note=note, ratio=ratio))
     return out
 
 
@@ -249,6 +282,15 @@ def predict_many(cfg):
     q = reaching_queries(n, F[0, 1], seed=2)
     n_ref = cfg["ref_queries"]
     out = []
+    # A thousand queries: between the latency of case 3 and the throughput of 4a.
+    model = TPGMR().fit(X, F)
+    q1000 = q[:1000]
+    times_ = timed(lambda: model.predict(q1000), cfg["repeats"] * 2)
+    ref_model = R.fit_tpgmr(X, F, times)
+    ref = [t * 1000 / n_ref for t in timed(lambda: R.predict(ref_model, q[:n_ref]), 1, warmup=0)]
+    peak = peak_mb(lambda: model.predict(q1000))
+    ref_note = f"~{n_ref} queries x {1000 // n_ref}"
+    out.append(row("4c", "predict 1,000 queries, TPGMR", times_, peak, ref, ref_note=ref_note))
     for cid, cls in (("4a", TPGMR), ("4b", AlphaTPGMR)):
         model = cls().fit(X, F)
         times_ = timed(lambda model=model: model.predict(q), cfg["repeats"] // 2 + 1)
@@ -548,10 +590,14 @@ def print_table(rows, info, previous=None):
         peak = "-" if r["peak_mb"] is None else f"{r['peak_mb']:.1f}"
         prev = previous.get(r["case"])
         prev = "-" if not prev or not r["median_s"] else f"{prev / r['median_s']:.2f}x"
+        target = _fmt_time(r["target_s"])
+        if r.get("ratio_target") is not None:  # a ratio target: the measured ratio beside it
+            ratio = "-" if r.get("ratio") is None else f"{r['ratio']:.2f}"
+            target = f"{ratio}/{r['ratio_target']:.1f}x"
         print(
             f"{r['case']:5} {r['what'][:36]:36} {_fmt_time(r['median_s']):>9} "
             f"{_fmt_time(r['iqr_s']):>9} {peak:>8} {ref:>10} {speed:>9} "
-            f"{_fmt_time(r['target_s']):>9} {met:>4} {prev:>8}"
+            f"{target:>9} {met:>4} {prev:>8}"
         )
     notes = [r for r in rows if r["note"] or r["reference_note"]]
     if notes:

@@ -255,3 +255,73 @@ def ldl_inv_soa(factors, out=None):
             if i != j:
                 out[j, i] = s
     return out
+
+
+def ldl_rows_soa(M, name="covariance"):
+    """``U^T D U`` elimination of the rows of ``[S | R]`` stored entry by entry, S SPD.
+
+    Row ``j`` of ``D U`` is ``M[j, j:]`` minus, for every earlier row ``k``, ``U[k, j]`` times
+    row ``k`` of ``D U``: one operation per pair of rows over the whole row and batch, so that
+    the right-hand columns ``R`` are forward-solved (and scaled by ``D^{-1}``) on the way:
+    row ``i`` of the result holds ``U[i, n:] = (D^{-1} U^{-T} R)[i]``.
+
+    Parameters
+    ----------
+    M : ndarray of shape (n, m, ...)
+        ``M[i, j]`` holds entry ``(i, j)`` of every ``[S | R]`` (``m >= n``; only ``j >= i`` is
+        read, S's upper triangle).
+    name : str, default="covariance"
+        What the matrices S are, for the error message.
+
+    Returns
+    -------
+    U : list of ndarray
+        ``U[i]`` of shape ``(m - i, ...)``: row ``i`` of the unit upper-triangular factor from
+        the diagonal on (``U[i][0]`` is 1 up to rounding), then ``U[i, n:]``.
+    W : list of ndarray
+        The rows of ``D U`` alike (``W[i][0]`` is pivot ``i``; the last one's other entries are
+        the Schur complement's row: ``R[n-1] - S[n-1, :n-1] S[:n-1, :n-1]^{-1} R[:n-1]``).
+    inv_pivots : ndarray of shape (n, ...)
+        The reciprocals of the diagonal of ``D``.
+
+    Raises
+    ------
+    ValueError
+        If a pivot is not positive (S is not positive definite).
+    """
+    n = M.shape[0]
+    U, W = [], []  # W[k] = D[k] U[k]
+    inv_pivots = np.empty((n,) + M.shape[2:])
+    for j in range(n):
+        w = M[j, j:]
+        for k in range(j):
+            w = w - U[k][j - k] * W[k][j - k :]
+        np.divide(1.0, w[0], out=inv_pivots[j])
+        U.append(w * inv_pivots[j])
+        W.append(w)
+    if not inv_pivots.min() > 0:  # a pivot <= 0 (or NaN) somewhere
+        raise ValueError(
+            f"a {name} matrix is not symmetric positive definite; increase reg_covar, or check "
+            "for duplicated or constant features."
+        )
+    return U, W, inv_pivots
+
+
+def ldl_rows_solve(U, n, out=None):
+    """``S^{-1} R`` from :func:`ldl_rows_soa` of the ``n`` rows of ``[S | R]``: ``(n, m - n, ...)``.
+
+    The forward half was done by the elimination; this is the back substitution with ``U``.
+    """
+    for i in reversed(range(n)):
+        if out is None:
+            out = np.empty((n,) + U[i][n - i :].shape)
+        s = out[i]
+        s[...] = U[i][n - i :]
+        for k in range(i + 1, n):
+            s -= U[i][k - i] * out[k]
+    return out
+
+
+def ldl_rows_factors(U, inv_pivots, n):
+    """The :func:`ldl_soa` factors ``(L, inv_pivots)`` of S from :func:`ldl_rows_soa`'s rows."""
+    return [[U[j][i - j] for j in range(i)] for i in range(n)], list(inv_pivots[:n])
