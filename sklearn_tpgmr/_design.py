@@ -37,6 +37,9 @@ _CACHE_DOUBLES = 2**21
 _BLOCK_DOUBLES = 2**18
 # Added to every count, as PbDlib does (an empty component divides by it, not by zero).
 _COUNT_FLOOR = 10 * np.finfo(float).eps
+# The lower right block c I of the extended matrices [[A, I], [I, c I]] (QuadraticDesign.factor):
+# far above any entry of A^{-1} whose square is a double, so that c I - A^{-1} stays SPD.
+_EXTENDED_DIAGONAL = 1e150
 
 
 @functools.lru_cache(maxsize=16)
@@ -110,6 +113,7 @@ class QuadraticDesign:
         self.n_columns = self._layout["n_columns"]
         self._block = max(1, _BLOCK_DOUBLES // self.n_columns)
         self._phi = None
+        self._extended = {}  # QuadraticDesign.factor's constant blocks, per shape
         if self.n_columns * N <= (_CACHE_DOUBLES if cache_doubles is None else cache_doubles):
             self._phi = self._rows(0, N)
 
@@ -171,14 +175,41 @@ class QuadraticDesign:
         A[..., 1:, 1:] = covariances + centred[..., :, None] * centred[..., None, :]
         return A
 
+    def factor(self, A):
+        """Lower Cholesky factors ``L`` of the augmented matrices ``A`` and their ``L^{-T}``.
+
+        One factorisation gives both: the factor of ``[[A, I], [I, c I]]`` is
+        ``[[L, 0], [L^{-T}, chol(c I - A^{-1})]]``, and with ``c`` (``_EXTENDED_DIAGONAL``) far
+        above every entry of ``A^{-1}`` the matrix is SPD whenever ``A`` is (LAPACK forms
+        ``L^{-T}`` by the forward substitution of ``L X = I``). Should it fail for an ``A`` that
+        is SPD (an inverse beyond the doubles' range), ``L`` and its inverse are computed
+        apart. Raises :class:`numpy.linalg.LinAlgError` when ``A`` is not SPD.
+        """
+        E = A.shape[-1]
+        template = self._extended.get(A.shape)
+        if template is None:  # the constant blocks, once per shape
+            template = np.zeros(A.shape[:-2] + (2 * E, 2 * E))
+            template[..., E:, :E] = template[..., :E, E:] = np.eye(E)
+            template[..., E:, E:] = _EXTENDED_DIAGONAL * np.eye(E)
+            self._extended[A.shape] = template
+        extended = template.copy()
+        extended[..., :E, :E] = A
+        try:
+            factor = np.linalg.cholesky(extended)
+        except np.linalg.LinAlgError:
+            L = np.linalg.cholesky(A)  # raises when A is not SPD
+            return L, np.linalg.inv(L).transpose(0, 1, 3, 2)
+        return factor[..., :E, :E], factor[..., E:, :E]
+
     def coefficients(self, weights, factor, log_det):
         """Coefficients ``(K, C)`` of ``log π_k + Σ_j log N(x^(j) | μ_k^(j), Σ_k^(j))`` on ``Φ``.
 
-        ``factor`` are the lower Cholesky factors of the augmented matrices (:meth:`augmented`),
-        ``log_det`` (K,) the log-determinants of the covariances summed over frames.
+        ``factor``: the lower Cholesky factors ``L`` of the augmented matrices
+        (:meth:`augmented`) and their ``L^{-T}`` (:meth:`factor`); ``log_det`` (K,) the
+        log-determinants of the covariances summed over frames.
         """
-        inverse = np.linalg.inv(factor)  # L^{-1}: A^{-1} = L^{-T} L^{-1}
-        entries = np.matmul(inverse.transpose(0, 1, 3, 2), inverse)
+        inverse_t = factor[1]  # A^{-1} = L^{-T} L^{-1}
+        entries = np.matmul(inverse_t, inverse_t.transpose(0, 1, 3, 2))
         coef = entries.reshape(weights.shape[0], -1) @ self._layout["coef_map"]
         coef[:, -1] += np.log(weights) - 0.5 * log_det + self._layout["constant"]
         return coef

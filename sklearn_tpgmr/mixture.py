@@ -70,15 +70,19 @@ def _estimate_log_prob(data, weights, means, covariances):
 def _coefficients(design, weights, augmented, factor=None, log_det=None):
     """The E-step's coefficients on ``design`` (:meth:`QuadraticDesign.coefficients`).
 
-    ``factor`` (the Cholesky factors of the augmented matrices) and ``log_det`` (K,) (the
-    covariances' log-determinants summed over frames) when the caller has them, as the
-    degeneracy check of :func:`_repair` does; otherwise they are computed here, which also
-    tells a covariance that is not SPD.
+    ``factor`` (the Cholesky factors of the augmented matrices and their inverses' transposes,
+    :meth:`QuadraticDesign.factor`) and ``log_det`` (K,) (the covariances' log-determinants
+    summed over frames) when the caller has them, as the degeneracy check of :func:`_repair`
+    does; otherwise they are computed here, which also tells a covariance that is not SPD.
     """
     if factor is None:
-        factor = G.cholesky(augmented)
+        try:
+            factor = design.factor(augmented)
+        except np.linalg.LinAlgError:
+            G.cholesky(augmented)  # raises the error that names the problem
+            raise
     if log_det is None:
-        log_det = _log_det(factor.diagonal(0, -2, -1)[..., 1:])
+        log_det = _log_det(factor[0].diagonal(0, -2, -1)[..., 1:])
     return design.coefficients(weights, factor, log_det)
 
 
@@ -203,18 +207,19 @@ def _repair(design, data, weights, augmented, n_iter, reseeds, spent):
     re-seeding one again would only chase data that do not support it, so it is kept if
     ``reg_covar`` holds it positive definite, and is an error if its covariance is singular.
     Returns the parameters (priors and augmented matrices, :meth:`QuadraticDesign.augmented`)
-    with, when computed, the Cholesky factors of the augmented matrices and the covariances'
-    summed log-determinants (the next E-step's).
+    with, when computed, the Cholesky factors of the augmented matrices with their inverses
+    (:meth:`QuadraticDesign.factor`) and the covariances' summed log-determinants (the next
+    E-step's).
     """
     # One factorisation for the check and the E-step: the lower block of the augmented
     # matrices' factor is the covariances' own.
     try:
-        factor = np.linalg.cholesky(augmented)
+        factor = design.factor(augmented)
     except np.linalg.LinAlgError:
         factor = None
     N = data.shape[0]
     if factor is not None:  # the usual case: _degenerate's fast path on the diagonals alone
-        root = factor.diagonal(0, -2, -1)[..., 1:]
+        root = factor[0].diagonal(0, -2, -1)[..., 1:]
         centred = augmented[..., 0, 1:]
         diag = augmented.diagonal(0, -2, -1)[..., 1:] - centred * centred
         # No component empty: the smallest prior's count is enough (w -> w N is monotone).
@@ -222,7 +227,7 @@ def _repair(design, data, weights, augmented, n_iter, reseeds, spent):
             return weights, augmented, factor, _log_det(root)
     means, covariances = design.parameters(augmented)
     bad, singular, log_det = _degenerate(
-        weights, covariances, N, None if factor is None else factor[..., 1:, 1:]
+        weights, covariances, N, None if factor is None else factor[0][..., 1:, 1:]
     )
     if not bad.any():
         return weights, augmented, factor, log_det

@@ -75,6 +75,38 @@ def test_log_prob_is_the_prior_times_the_frames_densities(shape, monkeypatch):
         assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
 
 
+@pytest.mark.parametrize("extended", [True, False])
+@pytest.mark.parametrize("shape", SHAPES)
+def test_factor_is_the_cholesky_factor_and_its_inverse_transpose(shape, extended, monkeypatch):
+    data, _, means, covariances = _problem(shape, seed=5)
+    design = QuadraticDesign(data)
+    A = design.augment(means, covariances)
+    if not extended:  # c I - A^{-1} not SPD: the fallback, L and its inverse apart
+        monkeypatch.setattr(design_module, "_EXTENDED_DIAGONAL", 1e-300)
+    L, inverse_t = design.factor(A)
+    want = np.linalg.cholesky(A)
+    # Relative to each entry's row and column scales (the factor's diagonals).
+    root = want.diagonal(0, -2, -1)
+    assert_allclose(L / root[..., None, :], want / root[..., None, :], rtol=0, atol=1e-12)
+    assert np.array_equal(np.triu(L, 1), np.zeros_like(L))
+    # L^{-T} Lᵀ = I, and L^{-T} L^{-1} = A^{-1} (the E-step's coefficients)
+    eye = np.broadcast_to(np.eye(A.shape[-1]), A.shape)
+    assert_allclose(inverse_t @ np.swapaxes(want, -1, -2), eye, rtol=0, atol=1e-12)
+    # A^{-1} = L^{-T} L^{-1} (the E-step's coefficients), to eps · cond(A) of its largest entry
+    inv = np.linalg.inv(A)
+    bound = 1e-14 * np.linalg.cond(A) * np.abs(inv).max(axis=(-2, -1))
+    err = np.abs(inverse_t @ np.swapaxes(inverse_t, -1, -2) - inv)
+    assert np.all(err <= bound[..., None, None])
+
+
+def test_factor_raises_on_a_matrix_that_is_not_spd():
+    data, _, means, covariances = _problem((40, 2, 3, 2), seed=6)
+    design = QuadraticDesign(data)
+    covariances[1, 0, 0, 0] = -1.0
+    with pytest.raises(np.linalg.LinAlgError):
+        design.factor(design.augment(means, covariances))
+
+
 @pytest.mark.parametrize("shape", SHAPES)
 def test_moments_are_the_weighted_means_and_two_pass_scatter(shape, monkeypatch):
     data, *_ = _problem(shape, seed=1)
