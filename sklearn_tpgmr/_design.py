@@ -201,17 +201,17 @@ class QuadraticDesign:
             return L, np.linalg.inv(L).transpose(0, 1, 3, 2)
         return factor[..., :E, :E], factor[..., E:, :E]
 
-    def coefficients(self, weights, factor, log_det):
+    def coefficients(self, weights, factor, half_log_det):
         """Coefficients ``(K, C)`` of ``log π_k + Σ_j log N(x^(j) | μ_k^(j), Σ_k^(j))`` on ``Φ``.
 
         ``factor``: the lower Cholesky factors ``L`` of the augmented matrices
-        (:meth:`augmented`) and their ``L^{-T}`` (:meth:`factor`); ``log_det`` (K,) the
-        log-determinants of the covariances summed over frames.
+        (:meth:`augmented`) and their ``L^{-T}`` (:meth:`factor`); ``half_log_det`` (K,) half
+        the log-determinants of the covariances summed over frames.
         """
         inverse_t = factor[1]  # A^{-1} = L^{-T} L^{-1}
         entries = np.matmul(inverse_t, inverse_t.transpose(0, 1, 3, 2))
         coef = entries.reshape(weights.shape[0], -1) @ self._layout["coef_map"]
-        coef[:, -1] += np.log(weights) - 0.5 * log_det + self._layout["constant"]
+        coef[:, -1] += np.log(weights) - half_log_det + self._layout["constant"]
         return coef
 
     # -- passes over the points ------------------------------------------------------------------

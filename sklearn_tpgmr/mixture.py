@@ -67,13 +67,14 @@ def _estimate_log_prob(data, weights, means, covariances):
     return design.log_prob(coef).T
 
 
-def _coefficients(design, weights, augmented, factor=None, log_det=None):
+def _coefficients(design, weights, augmented, factor=None, half_log_det=None):
     """The E-step's coefficients on ``design`` (:meth:`QuadraticDesign.coefficients`).
 
     ``factor`` (the Cholesky factors of the augmented matrices and their inverses' transposes,
-    :meth:`QuadraticDesign.factor`) and ``log_det`` (K,) (the covariances' log-determinants
-    summed over frames) when the caller has them, as the degeneracy check of :func:`_repair`
-    does; otherwise they are computed here, which also tells a covariance that is not SPD.
+    :meth:`QuadraticDesign.factor`) and ``half_log_det`` (K,) (half the covariances'
+    log-determinants summed over frames) when the caller has them, as the degeneracy check of
+    :func:`_repair` does; otherwise they are computed here, which also tells a covariance that
+    is not SPD.
     """
     if factor is None:
         try:
@@ -81,9 +82,9 @@ def _coefficients(design, weights, augmented, factor=None, log_det=None):
         except np.linalg.LinAlgError:
             G.cholesky(augmented)  # raises the error that names the problem
             raise
-    if log_det is None:
-        log_det = _log_det(factor[0].diagonal(0, -2, -1)[..., 1:])
-    return design.coefficients(weights, factor, log_det)
+    if half_log_det is None:
+        half_log_det = _half_log_det(factor[0].diagonal(0, -2, -1)[..., 1:])
+    return design.coefficients(weights, factor, half_log_det)
 
 
 def _diagonal(reg_covar, D):
@@ -94,7 +95,10 @@ def _diagonal(reg_covar, D):
 def _init_time(data, n_components, reg_covar, design=None):
     """PbDlib's time-based initialisation: K equal time bins, ``edge_i <= t < edge_{i+1}``."""
     t = data[:, 0, 0]
-    edges = np.linspace(np.minimum.reduce(t), np.maximum.reduce(t), n_components + 1)
+    # np.linspace(lo, hi, K + 1)'s own arithmetic, without its Python wrapper (a sixth of this).
+    lo, hi = np.minimum.reduce(t), np.maximum.reduce(t)
+    edges = np.arange(n_components + 1.0) * ((hi - lo) / n_components) + lo
+    edges[-1] = hi
     labels = np.searchsorted(edges, t, side="right") - 1  # the last stamp falls in bin K: no bin
     counts = np.bincount(labels, minlength=n_components + 1)[:n_components]
     if np.any(counts < 2):
@@ -140,17 +144,16 @@ def _clearly_regular(root, diag):
     return bool(np.minimum.reduce(np.multiply.reduce(ratio, axis=-1), axis=None) > bound)
 
 
-def _log_det(root):
-    """Log-determinants summed over frames ``(K,)`` from Cholesky diagonals ``(K, P, D)``."""
-    log_det = np.add.reduce(np.log(root), axis=(1, 2))
-    log_det *= 2.0
-    return log_det
+def _half_log_det(root):
+    """Half the log-determinants summed over frames ``(K,)`` from Cholesky diagonals
+    ``(K, P, D)`` (the E-step's term, without a doubling and halving)."""
+    return np.add.reduce(np.log(root), axis=(1, 2))
 
 
 def _degenerate(weights, covariances, N, factor=None):
     """Components that are empty (``n_k < 1``) or singular in some frame, the singular ones, and
-    the log-determinants of the covariances summed over frames when they were computed (the next
-    E-step's, :func:`_coefficients`).
+    half the log-determinants of the covariances summed over frames when they were computed (the
+    next E-step's, :func:`_coefficients`).
 
     ``factor``: the covariances' Cholesky factors when the caller has them (None: computed
     here, or the covariances are not positive definite).
@@ -167,7 +170,7 @@ def _degenerate(weights, covariances, N, factor=None):
         root = L.diagonal(0, -2, -1)
         if _clearly_regular(root, diag):
             singular = np.zeros(weights.shape[0], dtype=bool)
-            return weights * N < _MIN_COUNT, singular, _log_det(root)
+            return weights * N < _MIN_COUNT, singular, _half_log_det(root)
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = 1.0 / np.sqrt(diag)
         eig = np.linalg.eigvalsh(
@@ -208,8 +211,8 @@ def _repair(design, data, weights, augmented, n_iter, reseeds, spent):
     ``reg_covar`` holds it positive definite, and is an error if its covariance is singular.
     Returns the parameters (priors and augmented matrices, :meth:`QuadraticDesign.augmented`)
     with, when computed, the Cholesky factors of the augmented matrices with their inverses
-    (:meth:`QuadraticDesign.factor`) and the covariances' summed log-determinants (the next
-    E-step's).
+    (:meth:`QuadraticDesign.factor`) and half the covariances' summed log-determinants (the
+    next E-step's).
     """
     # One factorisation for the check and the E-step: the lower block of the augmented
     # matrices' factor is the covariances' own.
@@ -224,13 +227,13 @@ def _repair(design, data, weights, augmented, n_iter, reseeds, spent):
         diag = augmented.diagonal(0, -2, -1)[..., 1:] - centred * centred
         # No component empty: the smallest prior's count is enough (w -> w N is monotone).
         if _clearly_regular(root, diag) and float(np.minimum.reduce(weights)) * N >= _MIN_COUNT:
-            return weights, augmented, factor, _log_det(root)
+            return weights, augmented, factor, _half_log_det(root)
     means, covariances = design.parameters(augmented)
-    bad, singular, log_det = _degenerate(
+    bad, singular, half_log_det = _degenerate(
         weights, covariances, N, None if factor is None else factor[0][..., 1:, 1:]
     )
     if not bad.any():
-        return weights, augmented, factor, log_det
+        return weights, augmented, factor, half_log_det
     again = np.flatnonzero(bad & spent & singular)
     if again.size:
         raise ValueError(
@@ -240,7 +243,7 @@ def _repair(design, data, weights, augmented, n_iter, reseeds, spent):
         )
     fresh = bad & ~spent
     if not np.any(fresh):
-        return weights, augmented, factor, log_det
+        return weights, augmented, factor, half_log_det
     spent |= fresh
     reseeds.append((n_iter, int(np.count_nonzero(fresh))))
     weights, means, covariances = _reseed(design, data, weights, means, covariances, fresh)
