@@ -143,11 +143,10 @@ def _gmr_coefficients(B, c):
     return C
 
 
-def _static_moments(rows, x, bs, log_weights, basis, return_cov):
+def _static_moments(L, x, bs, log_weights, basis, return_cov):
     """GMR on time of one Gaussian per component and query (static frames and weights).
 
-    ``rows``: :func:`~sklearn_tpgmr._gaussian.ldl_rows_soa`'s ``(U, inv_pivots)`` of the
-    conditional precisions; ``x = [v, u]`` ``(d, 2, K, Q)``,
+    ``L``: the LDL factors of the conditional precisions; ``x = [v, u]`` ``(d, 2, K, Q)``,
     the conditional means being ``u - v tc``; ``bs = [s, b]`` ``(2, K, Q)``, the time marginals'
     precisions and ``b = s (mean - t0)``. Every moment is a sum over components of the
     responsibilities times a polynomial in time: one matrix product per query for all steps.
@@ -188,7 +187,7 @@ def _static_moments(rows, x, bs, log_weights, basis, return_cov):
     dv = x[:, 0, first] - x[:, 0, second]  # (d, n_pairs, Q)
     du = x[:, 1, first] - x[:, 1, second]
     blocks = np.empty((d, d, K + 3 * n_pairs, Q))
-    G.ldl_inv_soa(G.ldl_rows_factors(*rows, d), out=blocks[:, :, :K])
+    G.ldl_inv_soa(L, out=blocks[:, :, :K])
     np.multiply(du[:, None], du[None], out=blocks[:, :, K : K + n_pairs])
     cross = du[:, None] * dv[None]
     np.add(cross, np.swapaxes(cross, 0, 1), out=blocks[:, :, K + n_pairs : K + 2 * n_pairs])
@@ -237,14 +236,18 @@ def _fuse_product(moved, log_weights, basis, weights, return_cov):
     static = fused.shape[-1] == 1
     if static:
         fused = fused[..., 0]  # (D, D+1, K, Q): one Gaussian per component and query
-    # Eliminating x from the rows [x, t] of [Λ | η]: the last pivot is s, the Schur
-    # complement's row [s, b]; the back substitution gives [v, u] = Λ_xx^{-1} [Λ_xt, η_x].
-    U, W, inv_pivots = G.ldl_rows_soa(fused, "product precision")
-    x = G.ldl_rows_solve(U, d)  # (d, 2, K, Q[, T])
-    bs = W[d]  # [s, b]
+    L = G.ldl_soa(fused[:d, :d], "product precision")
+    x = G.ldl_solve_soa(L, fused[:d, d:])  # [v, u] = Λ_xx^{-1} [Λ_xt, η_x], (d, 2, K, Q[, T])
+    lam_xt = fused[:d, d]
+    bs = fused[d, d:] - (lam_xt[:, None] * x).sum(axis=0)  # [s, b]
+    if not bs[0].min() > 0:
+        raise ValueError(
+            "a product precision matrix is not symmetric positive definite; increase reg_covar, "
+            "or check for duplicated or constant features."
+        )
     lw = log_weights.reshape((K,) + (1,) * (bs.ndim - 2))
     if static:
-        return _static_moments((U, inv_pivots), x, bs, lw, basis, return_cov)
+        return _static_moments(L, x, bs, lw, basis, return_cov)
     # One Gaussian per component and step: element-wise, in place where possible.
     schur, mu = bs
     mu /= schur  # the time mean of every component (from t0), (K, Q, T)
@@ -267,7 +270,7 @@ def _fuse_product(moved, log_weights, basis, weights, return_cov):
     mean = mean.transpose(1, 2, 0)
     cov = None
     if return_cov:
-        cov_k = G.ldl_inv_soa(G.ldl_rows_factors(U, inv_pivots, d))  # (d, d, K, Q, T)
+        cov_k = G.ldl_inv_soa(L)  # (d, d, K, Q, T)
         r = e / den
         dev = (u - v * tc) - mean.transpose(2, 0, 1)[:, None]  # (d, K, Q, T)
         cov = np.empty((Q, T, d, d))

@@ -1,11 +1,10 @@
 """Few-query reproductions against the per-step reference of ``benchmarks/reference.py``.
 
-The one-query path is the latency case of the benchmark (case 3): the kernels eliminate the
-spatial rows of each fused ``[Λ | η]`` block (``_gaussian.ldl_rows_soa``), and with static
-frames and weights take every moment as the responsibilities times a polynomial in time, the
-covariance in its pairwise form (``r_k r_l (m_k - m_l)(m_k - m_l)^T``). These tests hold that
-path to the textbook loops on shapes other than the reaching data's: one query and a few,
-d = 3, P = 3, an odd number of components, other time stamps, αTP-GMR's per-step weights.
+The one-query path is the latency case of the benchmark (case 3): with static frames and
+weights the product kernel takes every moment as the responsibilities times a polynomial in
+time, the covariance in its pairwise form (``r_k r_l (m_k - m_l)(m_k - m_l)^T``). These tests
+hold that path to the textbook loops on shapes other than the reaching data's: one query and a
+few, d = 3, P = 3, an odd number of components, other time stamps, αTP-GMR's per-step weights.
 """
 
 import sys
@@ -17,7 +16,6 @@ from conftest import make_demos, random_frames
 from numpy.testing import assert_allclose
 
 from sklearn_tpgmr import TPGMR, AlphaTPGMR
-from sklearn_tpgmr import _gaussian as G
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks import reference as R  # noqa: E402
@@ -105,20 +103,3 @@ def test_covariance_far_from_the_origin_keeps_its_digits():
     assert_allclose(mean, ref_mean, rtol=1e-12, atol=0)
     assert_allclose(cov, ref_cov, rtol=1e-7, atol=0)
     assert np.all(np.linalg.eigvalsh(cov) > 0)
-
-
-def test_row_elimination_against_numpy():
-    rng = np.random.default_rng(0)
-    for n, m in ((1, 3), (2, 4), (3, 5), (7, 9)):
-        A = rng.standard_normal((6, n, n))
-        S = A @ np.swapaxes(A, 1, 2) + np.eye(n)
-        Rhs = rng.standard_normal((6, n, m - n))
-        M = np.concatenate([S, Rhs], axis=-1).transpose(1, 2, 0)  # entry by entry
-        U, W, inv_pivots = G.ldl_rows_soa(M)
-        assert_allclose(G.ldl_rows_solve(U, n), np.linalg.solve(S, Rhs).transpose(1, 2, 0))
-        inverse = G.ldl_inv_soa(G.ldl_rows_factors(U, inv_pivots, n))
-        assert_allclose(inverse, np.linalg.inv(S).transpose(1, 2, 0), atol=1e-12)
-        assert_allclose(np.prod(1.0 / inv_pivots, axis=0), np.linalg.det(S))
-    S = np.diag([1.0, -1.0])[:, :, None]
-    with pytest.raises(ValueError, match="not symmetric positive definite"):
-        G.ldl_rows_soa(np.concatenate([S, S], axis=1), "product precision")
