@@ -12,7 +12,9 @@ Between the two, EM holds each component in each frame as its augmented second-m
 ``A = [[1, μᵀ], [μ, E[x xᵀ] + reg]]`` (read from the sums by one gather): the covariance
 ``Σ = E[x xᵀ] + reg - μ μᵀ`` is its Schur complement, so the Cholesky factor of ``A`` holds
 that of ``Σ`` in its lower block, and ``A^{-1} = [[1 + μᵀΛμ, -μᵀΛ], [-Λμ, Λ]]`` holds every
-coefficient of the log-density: one factorisation and one inverse of the factor per iteration.
+coefficient of the log-density. One factorisation per iteration gives both the factor and its
+inverse: the Cholesky factor of ``[[A, I], [I, c I]]`` holds ``L^{-T}`` below ``L``
+(:meth:`QuadraticDesign.factor`).
 
 The coordinates are centred on the data's mean (per frame and dimension) before their products
 are taken: the second moments about that point then lose only the digits of the components' own
