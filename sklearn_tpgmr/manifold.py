@@ -17,6 +17,8 @@ the Gauss–Newton mean runs a small fixed number of vectorised iterations, neve
 
 import numpy as np
 
+from ._compat import canonical_quaternions
+
 __all__ = [
     "quat_multiply",
     "quat_inverse",
@@ -429,6 +431,8 @@ def polar_rotation(A):
     >>> bool(np.allclose(q, R.as_quat()))      # w > 0 already for this rotation
     True
     """
+    from scipy.spatial.transform import Rotation
+
     A = np.asarray(A, dtype=float)
     U, _, Vt = np.linalg.svd(A)
     if not (np.linalg.det(A) > 0).all():
@@ -436,27 +440,6 @@ def polar_rotation(A):
             "a frame's position block must have a positive determinant (a rotation times a "
             "scale) to rotate orientations; found a reflection or a singular matrix."
         )
-    return canonical_sign(_matrix_quaternion(U @ Vt))
-
-
-def _matrix_quaternion(R):
-    """Unit quaternions ``(..., 4)`` of rotation matrices ``(..., 3, 3)`` (Shepperd's method).
-
-    Each of ``4x², 4y², 4z², 4w²`` is a sum of diagonal entries; with the largest as pivot, the
-    other components are sums / differences of off-diagonal ones divided by it (no cancellation).
-    """
-    vals = R.reshape(R.shape[:-2] + (9,)) @ _SHEPPERD + _SHEPPERD_ONE  # (..., 10)
-    k = np.argmax(vals[..., :4], axis=-1)[..., None, None]
-    q = np.take_along_axis(vals[..., _SHEPPERD_ROWS], k, axis=-2)[..., 0, :]
-    return q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
-
-
-# Shepperd's values from the flattened matrix: 4x², 4y², 4z², 4w² (one plus diagonal sums),
-# then 4xy, 4xz, 4yz, 4xw, 4yw, 4zw; the rows of ``_SHEPPERD_ROWS`` are 4 q_k q for pivot k.
-_SHEPPERD = np.zeros((9, 10))
-_SHEPPERD[[0, 4, 8], :4] = [[1, -1, -1, 1], [-1, 1, -1, 1], [-1, -1, 1, 1]]
-# Flat indices of the off-diagonal entries: m01 1, m02 2, m10 3, m12 5, m20 6, m21 7.
-_SHEPPERD[[1, 3, 2, 6, 5, 7], [4, 4, 5, 5, 6, 6]] = 1.0
-_SHEPPERD[[7, 5, 2, 6, 3, 1], [7, 7, 8, 8, 9, 9]] = [1.0, -1.0, 1.0, -1.0, 1.0, -1.0]
-_SHEPPERD_ONE = np.r_[np.ones(4), np.zeros(6)]
-_SHEPPERD_ROWS = np.array([[0, 4, 5, 7], [4, 1, 6, 8], [5, 6, 2, 9], [7, 8, 9, 3]])
+    R = U @ Vt
+    q = canonical_quaternions(Rotation.from_matrix(R.reshape(-1, 3, 3)))  # SciPy 1.10 too
+    return q.reshape(R.shape[:-2] + (4,))

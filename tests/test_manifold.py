@@ -113,7 +113,7 @@ def test_geodesic_angle_and_polar_rotation(quats):
 
 
 def test_polar_rotation_near_half_turns_and_the_identity():
-    """Shepperd's pivots: every component largest somewhere, half turns about each axis and
+    """Every quaternion component largest somewhere, half turns about each axis and
     within 1e-9 of one, the identity and 1e-12 rad from it; batched over two axes."""
     rng = np.random.default_rng(9)
     base, q, _, _ = _near_half_turns(60, rng)
