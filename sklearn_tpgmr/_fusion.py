@@ -167,9 +167,9 @@ def _static_moments(L, x, bs, log_weights, basis, return_cov):
     log_r -= log_r.max(axis=0)
     e = np.exp(log_r, out=log_r)
     # Responsibilities times powers of -tc, (n, Q, T): [-tc r_k | r_k] for the mean and, for
-    # the covariance, [r_k r_l | -tc r_k r_l | tc^2 r_k r_l] over the pairs k < l.
-    first, second = _pairs(K)
-    n_pairs = first.size
+    # the covariance, [r_k r_l | tc^2 r_k r_l | -tc r_k r_l] over the pairs k < l.
+    pairs, difference = _pairs(K)
+    n_pairs = len(difference)
     powers = np.empty((2 * K + (3 * n_pairs if return_cov else 0), Q, T))
     r = np.divide(e, e.sum(axis=0), out=powers[K : 2 * K])
     np.multiply(r, basis[3], out=powers[:K])
@@ -181,17 +181,17 @@ def _static_moments(L, x, bs, log_weights, basis, return_cov):
     # The mixture's covariance without cancellation: sum_k r_k Σ_k plus, over the pairs k < l,
     # r_k r_l (m_k - m_l)(m_k - m_l)^T, where m_k - m_l = du - tc dv is affine in time.
     rr = powers[2 * K :].reshape(3, n_pairs, Q, T)
-    np.multiply(r[first], r[second], out=rr[0])
-    np.multiply(rr[0], basis[3], out=rr[1])
-    np.multiply(rr[1], basis[3], out=rr[2])
-    dv = x[:, 0, first] - x[:, 0, second]  # (d, n_pairs, Q)
-    du = x[:, 1, first] - x[:, 1, second]
+    r_pairs = r[pairs]  # (2 * n_pairs, Q, T): the first members, then the second ones
+    np.multiply(r_pairs[:n_pairs], r_pairs[n_pairs:], out=rr[0])
+    np.multiply(rr[0], basis[1::2, None, None], out=rr[1:])  # times [tc^2, -tc]
+    w = np.matmul(difference, x)[:, ::-1]  # [du, dv] of the pairs, (d, 2, n_pairs, Q)
     blocks = np.empty((d, d, K + 3 * n_pairs, Q))
     G.ldl_inv_soa(L, out=blocks[:, :, :K])
-    np.multiply(du[:, None], du[None], out=blocks[:, :, K : K + n_pairs])
-    cross = du[:, None] * dv[None]
-    np.add(cross, np.swapaxes(cross, 0, 1), out=blocks[:, :, K + n_pairs : K + 2 * n_pairs])
-    np.multiply(dv[:, None], dv[None], out=blocks[:, :, K + 2 * n_pairs :])
+    # [du du^T | dv dv^T] in one product, then du dv^T + dv du^T.
+    squares = blocks[:, :, K : K + 2 * n_pairs].reshape(d, d, 2, n_pairs, Q)
+    np.multiply(w[:, None], w[None], out=squares)
+    cross = w[:, None, 0] * w[None, :, 1]
+    np.add(cross, np.swapaxes(cross, 0, 1), out=blocks[:, :, K + 2 * n_pairs :])
     blocks = blocks.reshape(d * d, -1, Q).transpose(2, 1, 0)
     cov = np.matmul(powers[K:].transpose(1, 2, 0), blocks)
     return mean, cov.reshape(Q, T, d, d)
@@ -199,8 +199,18 @@ def _static_moments(L, x, bs, log_weights, basis, return_cov):
 
 @functools.cache
 def _pairs(K):
-    """The pairs ``k < l`` of ``K`` components, as two index arrays."""
-    return np.triu_indices(K, 1)
+    """The pairs ``k < l`` of ``K`` components: the indices ``k`` then the indices ``l``, and
+    the ``(n_pairs, K)`` matrix of ``+1`` at ``k`` and ``-1`` at ``l`` (its product with an
+    array is the differences of the pairs, exactly: ``a - b`` plus zeros)."""
+    first, second = np.triu_indices(K, 1)
+    difference = np.zeros((first.size, K))
+    rows = np.arange(first.size)
+    difference[rows, first] = 1.0
+    difference[rows, second] = -1.0
+    pairs = np.concatenate([first, second])
+    for a in (pairs, difference):
+        a.flags.writeable = False
+    return pairs, difference
 
 
 def _fuse_product(moved, log_weights, basis, weights, return_cov):
