@@ -24,7 +24,7 @@ from . import _gaussian as G
 from ._validation import check_n_components
 from .frames import from_affine, split
 from .manifold import frechet_mean, log_map, polar_rotation, quat_inverse, quat_multiply
-from .mixture import _degenerate, local_data, regularization_scale
+from .mixture import _degenerate, local_data, regularization_scale, time_bins
 
 _LOG_2PI = np.log(2.0 * np.pi)
 # Input quaternions whose norms differ from 1 by more than this are an error (rounded logs pass).
@@ -232,17 +232,7 @@ def _diag(reg):
 
 def init_time(data, local_q, n_components, reg):
     """PbDlib's time-based initialisation on poses: K equal time bins, unbiased covariances."""
-    t = data[:, 0, 0]
-    edges = np.linspace(t.min(), t.max(), n_components + 1)
-    labels = np.searchsorted(edges, t, side="right") - 1
-    counts = np.bincount(labels, minlength=n_components + 1)[:n_components]
-    if np.any(counts < 2):
-        raise ValueError(
-            f"init_params='time' needs at least 2 points in each of the n_components="
-            f"{n_components} time bins; found bin counts {counts.tolist()}. Use fewer components "
-            "or more time steps."
-        )
-    resp = (labels == np.arange(n_components)[:, None]).astype(float)
+    resp, counts = time_bins(data[:, 0, 0], n_components)
     weights, means_e, means_q, _ = m_step(data, local_q, resp, reg)
     u = tangent_vectors(data, local_q, means_e, means_q)
     cov = G.symmetrize(_scatter(u, resp) / (counts[:, None, None, None] - 1)) + _diag(reg)

@@ -92,9 +92,12 @@ def _diagonal(reg_covar, D):
     return np.asarray(reg_covar, dtype=float)[..., None] * np.eye(D)
 
 
-def _init_time(data, n_components, reg_covar, design=None):
-    """PbDlib's time-based initialisation: K equal time bins, ``edge_i <= t < edge_{i+1}``."""
-    t = data[:, 0, 0]
+def time_bins(t, n_components):
+    """PbDlib's time-based initialisation's bins: K equal bins, ``edge_i <= t < edge_{i+1}``.
+
+    Returns the responsibilities ``(K, N)`` (one-hot) and the counts ``(K,)``; the Euclidean and
+    the pose EM both start from them.
+    """
     # np.linspace(lo, hi, K + 1)'s own arithmetic, without its Python wrapper (a sixth of this).
     lo, hi = np.minimum.reduce(t), np.maximum.reduce(t)
     edges = np.arange(n_components + 1.0) * ((hi - lo) / n_components) + lo
@@ -107,8 +110,13 @@ def _init_time(data, n_components, reg_covar, design=None):
             f"{n_components} time bins; found bin counts {counts.tolist()}. Use fewer components "
             "or more time steps."
         )
+    return (labels == np.arange(n_components)[:, None]).astype(float), counts
+
+
+def _init_time(data, n_components, reg_covar, design=None):
+    """PbDlib's time-based initialisation: the :func:`time_bins`' unbiased moments."""
+    resp, counts = time_bins(data[:, 0, 0], n_components)
     design = QuadraticDesign(data) if design is None else design
-    resp = (labels == np.arange(n_components)[:, None]).astype(float)  # (K, N)
     # Unbiased (N - 1) scatter, as MATLAB's cov().
     _, means, covariances = design.moments(design.sums(resp), ddof=1.0, floor=0.0)
     covariances += _diagonal(reg_covar, data.shape[2])
