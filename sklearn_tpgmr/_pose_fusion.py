@@ -1,4 +1,4 @@
-"""TP-GMR on poses: move the local Gaussians with new frames, fuse them on the manifold (private).
+"""TP-GMR on poses: products of Gaussians on the manifold, the ``"gmr"`` order (private).
 
 The Gaussians live on ``R^a × S^3`` (a Euclidean block, time included where it is, and one
 orientation); their covariances are over the body-frame tangent space at their means, the
@@ -9,42 +9,22 @@ rotation coordinates last (see :mod:`sklearn_tpgmr._pose_em` for the layouts).
   covariance is unchanged, the Euclidean rows and columns are multiplied by ``A``.
 - The product over frames (:func:`manifold_product`): Gauss–Newton in the tangent space at the
   running estimate, each frame's precision parallel-transported there and scaled by its weight.
-- GMR with time in and a pose out (:func:`manifold_gmr`): each component's conditional in its own
-  tangent space, mapped to the manifold, then the responsibility-weighted Fréchet mean, with the
-  covariance (within + between) at that mean.
 
-Both fusion orders of :mod:`sklearn_tpgmr.regression` are built from these: ``"product"`` moves
-the components, multiplies them over frames and regresses on time; ``"gmr"`` regresses in each
-frame at fit time, moves each step's Gaussian and multiplies over frames.
+The ``"gmr"`` order (:class:`PoseGMRFusion`) regresses in each frame at fit time
+(:func:`~sklearn_tpgmr._manifold_gmr.manifold_gmr`), moves each step's Gaussian and multiplies
+over frames; the ``"product"`` order is :mod:`sklearn_tpgmr._pose_product`'s.
 """
 
 import numpy as np
 
 from . import _gaussian as G
 from . import _manifold_soa as S
-from .manifold import (
-    continuous_sign,
-    log_map,
-    quat_multiply,
-    transport_matrix,
-)
+from ._manifold_gmr import manifold_gmr
+from .manifold import continuous_sign, quat_multiply
 
-_LOG_2PI = np.log(2.0 * np.pi)
 _MAX_ITER = 20
 # Steps (radians) above which the product's Newton matrix is rebuilt at the next iterate.
 _REBUILD = 1e-2
-# Elements per entry array of the GMR on the manifold (cache-sized; see PoseProductFusion.fuse).
-GMR_ELEMENTS = 2**15
-
-
-def _rotate_block(M, R):
-    """``Γ M Γᵀ`` with ``Γ = diag(I, R)``: the last three rows and columns of ``M`` rotated."""
-    shape = np.broadcast_shapes(M.shape[:-2], R.shape[:-2]) + M.shape[-2:]
-    out = np.array(np.broadcast_to(M, shape))
-    out[..., :-3, -3:] = M[..., :-3, -3:] @ np.swapaxes(R, -1, -2)
-    out[..., -3:, :-3] = R @ M[..., -3:, :-3]
-    out[..., -3:, -3:] = R @ M[..., -3:, -3:] @ np.swapaxes(R, -1, -2)
-    return out
 
 
 def _soa(x, lead, tail=()):
@@ -254,63 +234,6 @@ def _det3_soa(M):
     )
 
 
-def manifold_gmr(log_weights, mean_e, mean_q, cov, times, return_cov=True):
-    """GMR of ``[e, q]`` on time (column 0 of ``mean_e``), components on axis ``-2``.
-
-    Parameters
-    ----------
-    log_weights : ndarray of shape (K,)
-    mean_e : ndarray of shape (..., S, K, 1 + e)
-        Time first; ``S`` is 1 (one Gaussian per component) or the number of steps.
-    mean_q : ndarray of shape (..., S, K, 4)
-    cov : ndarray of shape (..., S, K, D, D)
-        Over ``[t, e, ω]``.
-    times : ndarray of shape (T,)
-    return_cov : bool, default=True
-
-    Returns
-    -------
-    mean_e : ndarray of shape (..., T, e)
-    mean_q : ndarray of shape (..., T, 4)
-    cov : ndarray of shape (..., T, D - 1, D - 1) or None
-    """
-    e = mean_e.shape[-1] - 1
-    s_tt = cov[..., 0, 0]  # (..., S, K)
-    gain = cov[..., 1:, 0] / s_tt[..., None]  # (..., S, K, D - 1)
-    # Components first, time last: (K, ..., T) for what varies with time, (K, ..., S) for what
-    # does not (S is 1 or T); the sums over components are sums over the leading axis.
-    first = np.moveaxis
-    dt = times - first(mean_e[..., 0], -1, 0)
-    s_tt_k = first(s_tt, -1, 0)
-    log_h = np.reshape(log_weights, (-1,) + (1,) * (dt.ndim - 1)) - 0.5 * (
-        _LOG_2PI + np.log(s_tt_k) + dt * dt / s_tt_k
-    )
-    h = np.exp(log_h - log_h.max(axis=0))
-    h /= h.sum(axis=0)
-    g = first(gain, (-1, -2), (0, 1))  # (D - 1, K, ..., S)
-    hdt = h * dt
-    out_e = (h * first(mean_e[..., 1:], (-1, -2), (0, 1))).sum(axis=1) + (hdt * g[:e]).sum(1)
-    # Each component's conditional orientation μ_k ⊗ exp(g_k dt) runs along a great circle of
-    # S^3: cos(φ) μ_k + sin(φ) ν_k, φ = |g_k| dt / 2, ν_k = μ_k ⊗ (g_k / |g_k|, 0).
-    norm = np.sqrt(g[e] * g[e] + g[e + 1] * g[e + 1] + g[e + 2] * g[e + 2])  # (K, ..., S)
-    mu_k = first(mean_q, (-1, -2), (0, 1))  # (4, K, ..., S)
-    axis = np.concatenate([g[e:] / np.maximum(norm, 1e-300), np.zeros((1,) + norm.shape)])
-    nu = S.quat_multiply(mu_k, axis)
-    phi = 0.5 * norm * dt
-    points = np.cos(phi) * mu_k + np.sin(phi) * nu  # (4, K, ..., T)
-    out_q = S.frechet_mean(points, h)
-    out_e, out_q = first(out_e, 0, -1), first(out_q, 0, -1)
-    if not return_cov:
-        return out_e, out_q, None
-    h, point_q = first(h, 0, -1), first(points, (0, 1), (-1, -2))  # (..., T, K), (..., T, K, 4)
-    point_e = mean_e[..., 1:] + gain[..., :e] * first(dt, 0, -1)[..., None]
-    within = cov[..., 1:, 1:] - gain[..., :, None] * cov[..., 0, 1:][..., None, :]
-    within = _rotate_block(within, transport_matrix(point_q, out_q[..., None, :]))
-    dev = np.concatenate([point_e - out_e[..., None, :], log_map(out_q[..., None, :], point_q)], -1)
-    total = within + dev[..., :, None] * dev[..., None, :]
-    return out_e, out_q, G.symmetrize(np.einsum("...k,...kij->...ij", h, total))
-
-
 def _move_precision(prec, A, with_time, B=None):
     """``Mᵀ Λ M`` with ``M = diag([1,] A⁻¹, I3)``: a precision moved by a frame (``B = A⁻¹``
     when the caller has it)."""
@@ -320,60 +243,6 @@ def _move_precision(prec, A, with_time, B=None):
     o = 1 if with_time else 0
     M[..., o : o + B.shape[-1], o : o + B.shape[-1]] = B
     return np.swapaxes(M, -1, -2) @ prec @ M
-
-
-class PoseProductFusion:
-    """``fusion="product"`` on poses: components moved, multiplied over frames, GMR on time."""
-
-    def prepare(self, layout, weights, means_e, means_q, covariances, reg_covar, times):
-        """Precisions of the components (``(K, P, ...)``, canonical order) and the stamps."""
-        return {
-            "log_weights": np.log(weights),
-            "means_e": means_e,
-            "means_q": means_q,
-            "precisions": G.symmetrize(G.inv_spd(covariances)),
-            "times": times,
-        }
-
-    def at_times(self, state, layout, weights, means_e, means_q, covariances, reg_covar, times):
-        """``state`` for other time stamps."""
-        return {**state, "times": times}
-
-    def move(self, state, A, b, qA, B=None):
-        """Components moved by frames ``A, b, q_A`` ``(Q, S, P, ...)`` (``B = A⁻¹`` when known):
-        ``(Q, S, K, P, ...)``."""
-        A, b, qA = (x[:, :, None] for x in (A, b, qA))  # (Q, S, 1, P, ...)
-        B = None if B is None else B[:, :, None]
-        mean_e = state["means_e"]  # (K, P, 1 + e)
-        spatial = np.einsum("...ij,...j->...i", A, mean_e[..., 1:]) + b  # (Q, S, K, P, e)
-        t = np.broadcast_to(mean_e[..., :1], spatial.shape[:-1] + (1,))
-        moved_e = np.concatenate([t, spatial], axis=-1)
-        moved_q = quat_multiply(qA, state["means_q"])
-        return moved_e, moved_q, _move_precision(state["precisions"], A, True, B)
-
-    def fuse(self, state, moved, weights, return_cov):
-        """Canonical means ``(Q, T, e)``, ``(Q, T, 4)`` and covariances of the reproduction."""
-        moved_e, moved_q, prec = moved
-        w = None if weights is None else weights[None, :, None, :]  # (1, S_w, 1, P)
-        mu_e, mu_q, cov = manifold_product(moved_e, moved_q, prec, w)  # (Q, S, K, ...)
-        # The products are few (K per query and frame step): one call for the whole chunk. GMR
-        # then runs on sub-chunks of queries whose (K, queries x steps) arrays stay cache-sized.
-        times, log_weights = state["times"], state["log_weights"]
-        Q, T = mu_e.shape[0], times.shape[0]
-        step = max(1, GMR_ELEMENTS // (mu_e.shape[-2] * T))
-        if Q <= step:
-            return manifold_gmr(log_weights, mu_e, mu_q, cov, times, return_cov)
-        out_e, out_q = np.empty((Q, T, mu_e.shape[-1] - 1)), np.empty((Q, T, 4))
-        out_cov = np.empty((Q, T) + (cov.shape[-1] - 1,) * 2) if return_cov else None
-        for i in range(0, Q, step):
-            part = slice(i, i + step)
-            e, q, c = manifold_gmr(
-                log_weights, mu_e[part], mu_q[part], cov[part], times, return_cov
-            )
-            out_e[part], out_q[part] = e, q
-            if return_cov:
-                out_cov[part] = c
-        return out_e, out_q, out_cov
 
 
 class PoseGMRFusion:
@@ -495,4 +364,3 @@ def to_user(layout, mean_e, mean_q, cov):
 
 
 #: The pose reproduction kernel of each fusion order.
-POSE_FUSIONS = {"product": PoseProductFusion(), "gmr": PoseGMRFusion()}

@@ -20,7 +20,8 @@ from ._pose_em import (
     log_prob,
     pose_regularization,
 )
-from ._pose_fusion import POSE_FUSIONS, to_user
+from ._pose_fusion import PoseGMRFusion, to_user
+from ._pose_product import PoseProductFusion
 from ._validation import check_demos, check_frames
 from .manifold import (
     canonical_sign,
@@ -35,6 +36,9 @@ from .mixture import regularization_scale
 from .relevance import relevance_covariances
 
 __all__ = []
+
+#: The pose reproduction kernel of each fusion order.
+POSE_FUSIONS = {"product": PoseProductFusion(), "gmr": PoseGMRFusion()}
 
 
 def layout_of(estimator, n_features=None):
@@ -157,7 +161,7 @@ class PoseKernel:
     def doubles_per_query(self, K, P, D, T, per_step, moving):
         """What one query counts against ``predict``'s chunk budget (2**17).
 
-        The entry-by-entry algebra of :mod:`~sklearn_tpgmr._pose_fusion` runs fastest on entry
+        The entry-by-entry algebra of the pose kernels runs fastest on entry
         arrays of about 32k elements: ``"gmr"``'s products are per step (chunks of about 16
         queries of 200 steps, measured); ``"product"``'s are per component (K per query, in
         chunks of 256 queries, or per step with moving frames or per-step weights), its GMR
@@ -227,11 +231,11 @@ def pose_log_likelihood(estimator, X, frames):
     density at each product's mean. Returns ``(total, n_points)``."""
     from ._gaussian import log_pdf
     from ._pose_em import pose_frames
-    from ._pose_fusion import PoseProductFusion, manifold_product
+    from ._pose_fusion import manifold_product
     from .frames import split
 
     layout = layout_of(estimator)
-    kernel = PoseProductFusion()
+    kernel = POSE_FUSIONS["product"]
     model = _canonical_model(layout, estimator.means_, estimator.covariances_, estimator.reg_covar_)
     state = kernel.prepare(layout, estimator.weights_, *model, estimator.times_)
     frames = frames[:, None] if frames.ndim == 4 else frames

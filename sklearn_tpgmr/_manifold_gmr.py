@@ -1,0 +1,85 @@
+"""GMR with time in and a pose out: each component's conditional in its own tangent space,
+combined by a weighted Fréchet mean (private).
+
+The ``"product"`` fusion order runs it on every query's products of the moved components
+(:mod:`sklearn_tpgmr._pose_product`); the ``"gmr"`` order runs it once per frame at fit time
+(:mod:`sklearn_tpgmr._pose_fusion`). Conventions are :mod:`sklearn_tpgmr._pose_em`'s:
+covariances over ``[t, e, ω]``, body-frame rotation vectors last.
+"""
+
+import numpy as np
+
+from . import _gaussian as G
+from . import _manifold_soa as S
+from .manifold import log_map, transport_matrix
+
+__all__ = ["manifold_gmr"]
+
+_LOG_2PI = np.log(2.0 * np.pi)
+
+
+def _rotate_block(M, R):
+    """``Γ M Γᵀ`` with ``Γ = diag(I, R)``: the last three rows and columns of ``M`` rotated."""
+    shape = np.broadcast_shapes(M.shape[:-2], R.shape[:-2]) + M.shape[-2:]
+    out = np.array(np.broadcast_to(M, shape))
+    out[..., :-3, -3:] = M[..., :-3, -3:] @ np.swapaxes(R, -1, -2)
+    out[..., -3:, :-3] = R @ M[..., -3:, :-3]
+    out[..., -3:, -3:] = R @ M[..., -3:, -3:] @ np.swapaxes(R, -1, -2)
+    return out
+
+
+def manifold_gmr(log_weights, mean_e, mean_q, cov, times, return_cov=True):
+    """GMR of ``[e, q]`` on time (column 0 of ``mean_e``), components on axis ``-2``.
+
+    Parameters
+    ----------
+    log_weights : ndarray of shape (K,)
+    mean_e : ndarray of shape (..., S, K, 1 + e)
+        Time first; ``S`` is 1 (one Gaussian per component) or the number of steps.
+    mean_q : ndarray of shape (..., S, K, 4)
+    cov : ndarray of shape (..., S, K, D, D)
+        Over ``[t, e, ω]``.
+    times : ndarray of shape (T,)
+    return_cov : bool, default=True
+
+    Returns
+    -------
+    mean_e : ndarray of shape (..., T, e)
+    mean_q : ndarray of shape (..., T, 4)
+    cov : ndarray of shape (..., T, D - 1, D - 1) or None
+    """
+    e = mean_e.shape[-1] - 1
+    s_tt = cov[..., 0, 0]  # (..., S, K)
+    gain = cov[..., 1:, 0] / s_tt[..., None]  # (..., S, K, D - 1)
+    # Components first, time last: (K, ..., T) for what varies with time, (K, ..., S) for what
+    # does not (S is 1 or T); the sums over components are sums over the leading axis.
+    first = np.moveaxis
+    dt = times - first(mean_e[..., 0], -1, 0)
+    s_tt_k = first(s_tt, -1, 0)
+    log_h = np.reshape(log_weights, (-1,) + (1,) * (dt.ndim - 1)) - 0.5 * (
+        _LOG_2PI + np.log(s_tt_k) + dt * dt / s_tt_k
+    )
+    h = np.exp(log_h - log_h.max(axis=0))
+    h /= h.sum(axis=0)
+    g = first(gain, (-1, -2), (0, 1))  # (D - 1, K, ..., S)
+    hdt = h * dt
+    out_e = (h * first(mean_e[..., 1:], (-1, -2), (0, 1))).sum(axis=1) + (hdt * g[:e]).sum(1)
+    # Each component's conditional orientation μ_k ⊗ exp(g_k dt) runs along a great circle of
+    # S^3: cos(φ) μ_k + sin(φ) ν_k, φ = |g_k| dt / 2, ν_k = μ_k ⊗ (g_k / |g_k|, 0).
+    norm = np.sqrt(g[e] * g[e] + g[e + 1] * g[e + 1] + g[e + 2] * g[e + 2])  # (K, ..., S)
+    mu_k = first(mean_q, (-1, -2), (0, 1))  # (4, K, ..., S)
+    axis = np.concatenate([g[e:] / np.maximum(norm, 1e-300), np.zeros((1,) + norm.shape)])
+    nu = S.quat_multiply(mu_k, axis)
+    phi = 0.5 * norm * dt
+    points = np.cos(phi) * mu_k + np.sin(phi) * nu  # (4, K, ..., T)
+    out_q = S.frechet_mean(points, h)
+    out_e, out_q = first(out_e, 0, -1), first(out_q, 0, -1)
+    if not return_cov:
+        return out_e, out_q, None
+    h, point_q = first(h, 0, -1), first(points, (0, 1), (-1, -2))  # (..., T, K), (..., T, K, 4)
+    point_e = mean_e[..., 1:] + gain[..., :e] * first(dt, 0, -1)[..., None]
+    within = cov[..., 1:, 1:] - gain[..., :, None] * cov[..., 0, 1:][..., None, :]
+    within = _rotate_block(within, transport_matrix(point_q, out_q[..., None, :]))
+    dev = np.concatenate([point_e - out_e[..., None, :], log_map(out_q[..., None, :], point_q)], -1)
+    total = within + dev[..., :, None] * dev[..., None, :]
+    return out_e, out_q, G.symmetrize(np.einsum("...k,...kij->...ij", h, total))
