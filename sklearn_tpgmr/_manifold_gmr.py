@@ -2,8 +2,8 @@
 combined by a weighted Fréchet mean (private).
 
 The ``"product"`` fusion order runs it on every query's products of the moved components
-(:mod:`sklearn_tpgmr._pose_product`); the ``"gmr"`` order runs it once per frame at fit time
-(:mod:`sklearn_tpgmr._pose_fusion`). Conventions are :mod:`sklearn_tpgmr._pose_em`'s:
+(:mod:`sklearn_tpgmr._pose_product_fusion`); the ``"gmr"`` order runs it once per frame at fit
+time (:mod:`sklearn_tpgmr._pose_fusion`). Conventions are :mod:`sklearn_tpgmr._pose_em`'s:
 covariances over ``[t, e, ω]``, body-frame rotation vectors last.
 """
 

@@ -12,7 +12,7 @@ rotation coordinates last (see :mod:`sklearn_tpgmr._pose_em` for the layouts).
 
 The ``"gmr"`` order (:class:`PoseGMRFusion`) regresses in each frame at fit time
 (:func:`~sklearn_tpgmr._manifold_gmr.manifold_gmr`), moves each step's Gaussian and multiplies
-over frames; the ``"product"`` order is :mod:`sklearn_tpgmr._pose_product`'s.
+over frames; the ``"product"`` order is :mod:`sklearn_tpgmr._pose_product_fusion`'s.
 """
 
 import numpy as np

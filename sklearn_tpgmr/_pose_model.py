@@ -21,7 +21,7 @@ from ._pose_em import (
     pose_regularization,
 )
 from ._pose_fusion import PoseGMRFusion, to_user
-from ._pose_product import PoseProductFusion
+from ._pose_product_fusion import PoseProductFusion
 from ._validation import check_demos, check_frames
 from .manifold import (
     canonical_sign,

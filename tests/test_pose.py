@@ -322,10 +322,10 @@ def test_manifold_product_is_the_per_cell_gauss_newton(n_frames):
 def test_chunked_predictions_equal_one_query_at_a_time(pick, fusion, monkeypatch):
     """Chunks of 7 queries (batch_size) and, for "product", GMR sub-chunks of 4: the same
     trajectories and covariances as each query alone (to the iterations' 1e-12 tolerance)."""
-    from sklearn_tpgmr import _pose_product
+    from sklearn_tpgmr import _pose_product_fusion
 
     T = pick.X.shape[1]
-    monkeypatch.setattr(_pose_product, "GMR_ELEMENTS", 3 * T * 4)
+    monkeypatch.setattr(_pose_product_fusion, "GMR_ELEMENTS", 3 * T * 4)
     model = TPGMR(n_components=3, orientation=3, fusion=fusion, batch_size=7)
     model.fit(pick.X, pick.frames)
     queries = make_pick(n_demos=17, random_state=5).frames
