@@ -342,8 +342,8 @@ def test_newton_jacobian_of_the_product_is_the_finite_difference_one():
     """The product's Newton matrix (SO(3)'s left / right Jacobians written out) against central
     differences of the orientation residual along μ ⊗ exp(h e_i), for estimates up to 0.8 rad
     from factors around half a turn, three frames, random coupling."""
+    from sklearn_tpgmr import _manifold_product as PF
     from sklearn_tpgmr import _manifold_soa as S
-    from sklearn_tpgmr import _pose_fusion as PF
 
     rng = np.random.default_rng(12)
     N, P, a = 20, 3, 4
@@ -356,17 +356,17 @@ def test_newton_jacobian_of_the_product_is_the_finite_difference_one():
     L = np.moveaxis(prec, (0, 1), (-1, -2))  # (D, D, P, N)
     me = rng.normal(size=(a, P, N))
     mq = np.moveaxis(mq, -1, 0)  # (4, P, N)
-    _, _, _, avec, B = PF._eliminate_euclidean(me, L[:a, :a], L[:a, a:], L[a:, a:])
+    el = PF.eliminate_euclidean(me, L[:a, :a], L[:a, a:], L[a:, a:])
     mu = np.moveaxis(
         (centre * Rotation.from_rotvec(0.3 * rng.normal(size=(N, 3)))).as_quat(), -1, 0
     )
-    eta, r, u, half, s, v = PF._orientation_residual(mu, mq, avec, B)
-    J = PF._newton_jacobian(B, r, u, half, s, v)  # (3, 3, N)
+    eta, parts = PF.orientation_residual(mu, mq, el)
+    J = PF.newton_jacobian(el, *parts)  # (3, 3, N)
     h = 1e-6
     for i in range(3):
         delta = np.zeros((3, N))
         delta[i] = h
-        plus = PF._orientation_residual(S.quat_multiply(mu, S.exp_quat(delta)), mq, avec, B)[0]
-        minus = PF._orientation_residual(S.quat_multiply(mu, S.exp_quat(-delta)), mq, avec, B)[0]
+        plus = PF.orientation_residual(S.quat_multiply(mu, S.exp_quat(delta)), mq, el)[0]
+        minus = PF.orientation_residual(S.quat_multiply(mu, S.exp_quat(-delta)), mq, el)[0]
         numeric = (plus - minus) / (2 * h)
         assert np.abs(J[:, i] - numeric).max() < 1e-8 * np.abs(J).max()  # measured: 2e-10
