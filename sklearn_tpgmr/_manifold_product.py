@@ -141,26 +141,31 @@ def _cholesky(M):
 def _forward(chol, rhs):
     """``L⁻¹ rhs`` for ``rhs`` ``(d, ...)`` broadcasting against the factors' entries."""
     L, inv = chol
-    x = []
-    for i in range(len(L)):
-        s = rhs[i]
+    d = len(L)
+    x = np.empty((d,) + np.broadcast_shapes(rhs.shape[1:], inv[0].shape))
+    t = np.empty(x.shape[1:])
+    for i in range(d):
+        s = x[i]
+        s[...] = rhs[i]
         for k in range(i):
-            s = s - L[i][k] * x[k]
-        x.append(s * inv[i])
-    return np.stack(np.broadcast_arrays(*x))
+            s -= np.multiply(L[i][k], x[k], out=t)
+        s *= inv[i]
+    return x
 
 
 def _back(chol, rhs):
     """``L⁻ᵀ rhs``."""
     L, inv = chol
     d = len(L)
-    x = [None] * d
+    x = np.empty((d,) + np.broadcast_shapes(rhs.shape[1:], inv[0].shape))
+    t = np.empty(x.shape[1:])
     for i in reversed(range(d)):
-        s = rhs[i]
+        s = x[i]
+        s[...] = rhs[i]
         for k in range(i + 1, d):
-            s = s - L[k][i] * x[k]
-        x[i] = s * inv[i]
-    return np.stack(np.broadcast_arrays(*x))
+            s -= np.multiply(L[k][i], x[k], out=t)
+        s *= inv[i]
+    return x
 
 
 def _inverse_from_chol(chol):
@@ -234,8 +239,10 @@ def newton_jacobian(el, r, u, half, s, v):
     m2 = beta + b2 - 0.5 * b1 - theta2 * beta * b2
     N, M = _poly_skew(u, theta2, -0.5, beta), _poly_skew(u, theta2, m1, m2)
     inner = np.einsum("ijpq...,jkq...->ikp...", el[4], -N)
+    M *= 0.5
+    t, c = np.empty(v.shape[1:]), np.empty(v.shape)
     for j in range(3):
-        inner[:, j] += 0.5 * S.cross(v, M[:, j])
+        inner[:, j] += _cross_into(v, M[:, j], c, t)
     return np.einsum("ijp...,jkp...->ik...", _half_matrix(r), inner)
 
 
@@ -345,20 +352,23 @@ def _times_exp(mu, step):
 
 def inverse3(M):
     """Inverses of 3 x 3 matrices stored entry by entry ``(3, 3, ...)``, by the adjugate."""
-    adj = np.stack(
-        [
-            np.stack([_minor(M, 1, 2, 1, 2), -_minor(M, 0, 2, 1, 2), _minor(M, 0, 1, 1, 2)]),
-            np.stack([-_minor(M, 1, 2, 0, 2), _minor(M, 0, 2, 0, 2), -_minor(M, 0, 1, 0, 2)]),
-            np.stack([_minor(M, 1, 2, 0, 1), -_minor(M, 0, 2, 0, 1), _minor(M, 0, 1, 0, 1)]),
-        ]
-    )
-    det = M[0, 0] * adj[0, 0] + M[0, 1] * adj[1, 0] + M[0, 2] * adj[2, 0]
-    return adj / det
-
-
-def _minor(M, i, k, j, l):
-    """``M[i, j] M[k, l] - M[i, l] M[k, j]``."""
-    return M[i, j] * M[k, l] - M[i, l] * M[k, j]
+    out = np.empty(M.shape)
+    t = np.empty(M.shape[2:])
+    for r in range(3):
+        r1, r2 = (k for k in range(3) if k != r)
+        for c in range(3):
+            c1, c2 = (k for k in range(3) if k != c)
+            # adj[r, c]: the cofactor of M[c, r]
+            a = out[r, c]
+            np.multiply(M[c1, r1], M[c2, r2], out=a)
+            a -= np.multiply(M[c1, r2], M[c2, r1], out=t)
+            if (r + c) % 2:
+                np.negative(a, out=a)
+    det = M[0, 0] * out[0, 0]
+    det += np.multiply(M[0, 1], out[1, 0], out=t)
+    det += np.multiply(M[0, 2], out[2, 0], out=t)
+    out /= det
+    return out
 
 
 def det3(M):

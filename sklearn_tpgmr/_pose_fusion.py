@@ -101,16 +101,18 @@ class PoseGMRFusion:
         lower = np.tril_indices(a)
         kron = kron[..., lower[0], lower[1], :, :][..., lower[0], lower[1]]
         kron[..., lower[0] == lower[1], :] *= 0.5  # Λ_kk counted once
-        ee = np.swapaxes(kron, -1, -2) @ state["ee"]  # (Q, P, a (a + 1) / 2, T)
+        # Every entry of Λ' (both triangles) from the lower one of Λ: (Q, P, a a, T).
+        ee = np.swapaxes(kron, -1, -2)[..., _full_from_lower(a).ravel(), :] @ state["ee"]
         eo = np.swapaxes(B, -1, -2) @ state["eo"]  # (Q, P, a, 3 T)
         me = A @ state["me"] + b[..., None]  # (Q, P, a, T)
         mq = _left_matrix(qA) @ state["mq"]  # (Q, P, 4, T)
-        first = np.ascontiguousarray
+        # Entries first as views (no copies): the kernel's arithmetic runs along the steps axis,
+        # contiguous in every one of them.
         return (
-            first(np.moveaxis(me, (0, 2), (2, 0))),
-            first(np.moveaxis(mq, (0, 2), (2, 0))),
-            np.moveaxis(ee, (0, 2), (2, 0))[_full_from_lower(a)],  # (a, a, P, Q, T)
-            first(np.moveaxis(eo.reshape(Q, P, a, 3, T), (0, 1), (3, 2))),
+            np.moveaxis(me, (0, 2), (2, 0)),
+            np.moveaxis(mq, (0, 2), (2, 0)),
+            np.moveaxis(ee.reshape(Q, P, a, a, T), (0, 1), (3, 2)),  # (a, a, P, Q, T)
+            np.moveaxis(eo.reshape(Q, P, a, 3, T), (0, 1), (3, 2)),
             state["oo"],
         )
 
