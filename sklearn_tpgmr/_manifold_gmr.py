@@ -49,33 +49,19 @@ def manifold_gmr(log_weights, mean_e, mean_q, cov, times, return_cov=True):
     cov : ndarray of shape (..., T, D - 1, D - 1) or None
     """
     e = mean_e.shape[-1] - 1
-    s_tt = cov[..., 0, 0]  # (..., S, K)
-    gain = cov[..., 1:, 0] / s_tt[..., None]  # (..., S, K, D - 1)
     # Components first, time last: (K, ..., T) for what varies with time, (K, ..., S) for what
     # does not (S is 1 or T); the sums over components are sums over the leading axis.
     first = np.moveaxis
-    dt = times - first(mean_e[..., 0], -1, 0)
-    s_tt_k = first(s_tt, -1, 0)
-    log_h = np.reshape(log_weights, (-1,) + (1,) * (dt.ndim - 1)) - 0.5 * (
-        _LOG_2PI + np.log(s_tt_k) + dt * dt / s_tt_k
-    )
-    h = np.exp(log_h - log_h.max(axis=0))
-    h /= h.sum(axis=0)
-    g = first(gain, (-1, -2), (0, 1))  # (D - 1, K, ..., S)
-    hdt = h * dt
-    out_e = (h * first(mean_e[..., 1:], (-1, -2), (0, 1))).sum(axis=1) + (hdt * g[:e]).sum(1)
-    # Each component's conditional orientation μ_k ⊗ exp(g_k dt) runs along a great circle of
-    # S^3: cos(φ) μ_k + sin(φ) ν_k, φ = |g_k| dt / 2, ν_k = μ_k ⊗ (g_k / |g_k|, 0).
-    norm = np.sqrt(g[e] * g[e] + g[e + 1] * g[e + 1] + g[e + 2] * g[e + 2])  # (K, ..., S)
-    mu_k = first(mean_q, (-1, -2), (0, 1))  # (4, K, ..., S)
-    axis = np.concatenate([g[e:] / np.maximum(norm, 1e-300), np.zeros((1,) + norm.shape)])
-    nu = S.quat_multiply(mu_k, axis)
-    phi = 0.5 * norm * dt
-    points = np.cos(phi) * mu_k + np.sin(phi) * nu  # (4, K, ..., T)
-    out_q = S.frechet_mean(points, h)
-    out_e, out_q = first(out_e, 0, -1), first(out_q, 0, -1)
+    s_tt = first(cov[..., 0, 0], -1, 0)  # (K, ..., S)
+    g = first(cov[..., 1:, 0], (-1, -2), (0, 1)) / s_tt  # gains (D - 1, K, ..., S)
+    h, dt = _responsibilities(log_weights, first(mean_e[..., 0], -1, 0), s_tt, times)
+    m_e = first(mean_e[..., 1:], (-1, -2), (0, 1))  # (e, K, ..., S)
+    out_e = _weighted_lines(h, dt, m_e, g[:e])  # (..., T, e)
+    points = _great_circles(first(mean_q, (-1, -2), (0, 1)), g[e:], dt)
+    out_q = first(S.frechet_mean(points, h), 0, -1)
     if not return_cov:
         return out_e, out_q, None
+    gain = cov[..., 1:, 0] / cov[..., :1, 0]  # (..., S, K, D - 1)
     h, point_q = first(h, 0, -1), first(points, (0, 1), (-1, -2))  # (..., T, K), (..., T, K, 4)
     point_e = mean_e[..., 1:] + gain[..., :e] * first(dt, 0, -1)[..., None]
     within = cov[..., 1:, 1:] - gain[..., :, None] * cov[..., 0, 1:][..., None, :]
@@ -83,3 +69,44 @@ def manifold_gmr(log_weights, mean_e, mean_q, cov, times, return_cov=True):
     dev = np.concatenate([point_e - out_e[..., None, :], log_map(out_q[..., None, :], point_q)], -1)
     total = within + dev[..., :, None] * dev[..., None, :]
     return out_e, out_q, G.symmetrize(np.einsum("...k,...kij->...ij", h, total))
+
+
+def _responsibilities(log_weights, m_t, s_tt, times):
+    """The components' responsibilities ``h`` ``(K, ..., T)`` at ``times`` from their time
+    means and variances ``(K, ..., S)`` (log space, normalised over the leading axis), and the
+    offsets ``dt = t - m_t``."""
+    dt = times - m_t
+    const = np.reshape(log_weights, (-1,) + (1,) * (m_t.ndim - 1)) - 0.5 * (_LOG_2PI + np.log(s_tt))
+    log_h = dt * dt
+    log_h *= -0.5 / s_tt
+    log_h += const
+    log_h -= log_h.max(axis=0)
+    h = np.exp(log_h, out=log_h)
+    h /= h.sum(axis=0)
+    return h, dt
+
+
+def _weighted_lines(h, dt, m, g):
+    """``Σ_k h_k (m_k + g_k dt_k)``: the Euclidean output ``(..., T, e)`` from the entries of the
+    components' means and gains ``(e, K, ..., S)``, as two contractions over ``k``."""
+    if m.shape[-1] == 1:  # static: one Gaussian per component
+        m, g = m[..., 0], g[..., 0]
+        return np.einsum("k...t,jk...->...tj", h, m) + np.einsum("k...t,jk...->...tj", h * dt, g)
+    return np.einsum("k...t,jk...t->...tj", h, m) + np.einsum("k...t,jk...t->...tj", h * dt, g)
+
+
+def _great_circles(mu, g, dt):
+    """The components' conditional orientations ``μ_k ⊗ exp(g_k dt)`` ``(4, K, ..., T)``.
+
+    Along a great circle of S^3: ``cos(φ) μ_k + sin(φ) ν_k``, ``φ = |g_k| dt / 2``,
+    ``ν_k = μ_k ⊗ (g_k / |g_k|, 0)``; cos and sin from ``τ = tan(φ / 2)`` (one call where cos and
+    sin take ten times a product each).
+    """
+    norm = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])  # (K, ..., S)
+    axis = np.concatenate([g / np.maximum(norm, 1e-300), np.zeros((1,) + norm.shape)])
+    nu = S.quat_multiply(mu, axis)
+    tau = np.tan(0.25 * norm * dt)
+    inv = 2.0 / (1.0 + tau * tau)
+    points = mu * (inv - 1.0)
+    points += nu * (inv * tau)
+    return points

@@ -103,44 +103,84 @@ def half_matrix(r):
 
 
 def frechet_mean(q, w, tol=FRECHET_TOL, max_iter=_MAX_ITER):
-    """:func:`~sklearn_tpgmr.manifold.frechet_mean` with components first: ``q``
-    ``(4, n, ...)``, weights ``w`` ``(n, ...)`` summing to one over the points' axis ``n``;
-    returns ``(4, ...)``.
+    """:func:`~sklearn_tpgmr.manifold.frechet_mean` with components first: unit quaternions
+    ``q`` ``(4, n, ...)``, weights ``w`` ``(n, ...)`` summing to one over the points' axis
+    ``n``; returns ``(4, ...)``.
 
-    The same Newton steps from the heaviest point; the Hessian's ``(θ/2) cot(θ/2)`` is
-    ``half · w / s`` from the log map's own half-angle (no tangent to evaluate).
+    Newton's method from the chordal mean (:func:`chordal_mean`, within ``O(θ³)`` of the
+    answer for points spread by ``θ``), which one Newton step usually finishes: the error left
+    after a step ``s`` is about ``C |s|²``, with ``C`` at most 0.12 measured (steps below 1e-3,
+    2 to 8 points spread by up to 2 rad), so a mean whose first step is at most ``sqrt(tol)``
+    is taken as within ``tol`` (``tests/test_pose_product.py`` checks it against the reference).
+    The others (17 % of the steps of the pick task's GMR) iterate on, gathered, under
+    :func:`steps_converged`'s rule.
     """
     n, batch = q.shape[1], q.shape[2:]
-    flat = q.reshape(4, n, -1)
-    start = np.argmax(w.reshape(n, -1), axis=0)
-    mu = flat[:, start, np.arange(flat.shape[-1])].reshape((4, 1) + batch)
-    previous = None
-    for _ in range(max_iter):
-        # The log map of rotation_vectors, its sign flip on the (n, ...) factor rather than on r.
-        r = relative_rotation(mu, q, canonical=False)
-        s = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
-        w_abs = np.abs(r[3])
-        half = np.arctan2(s, w_abs)
-        inv_s = 1.0 / np.maximum(s, 1e-300)
-        factor = 2.0 * half * inv_s
-        u = r[:3] * np.where(r[3] < 0, -factor, factor)
-        grad = (w * u).sum(axis=1)  # (3, ...)
-        theta2 = 4.0 * half * half
-        a = np.where(s > 1e-300, half * w_abs * inv_s, 1.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            b = np.where(theta2 < 1e-8, 1.0 / 12.0 + theta2 / 720.0, (1.0 - a) / theta2)
-        a = np.maximum(a, 0.1)  # at half a turn from a point the curvature term vanishes
-        wb = w * b
-        wbu = wb * u  # (3, n, ...)
-        diag = (w * a).sum(axis=0)
-        H = [[(wbu[i] * u[j]).sum(axis=0) for j in range(i + 1)] for i in range(3)]
-        step = solve_sym3(H, diag, grad)
-        mu = quat_multiply(mu[:, 0], exp_quat(step))[:, None]
-        largest = np.abs(step).max(initial=0.0)
-        if steps_converged(largest, previous, tol):
-            break
-        previous = largest
-    return mu[:, 0]
+    q = q.reshape(4, n, -1)
+    w = w.reshape(n, -1)
+    mu, step = _newton_step(chordal_mean(q, w), q, w)
+    largest = np.abs(step).max(axis=0)
+    left = np.flatnonzero(largest > np.sqrt(tol))
+    if left.size and max_iter > 1:
+        q_left, w_left, mu_left = q[:, :, left], w[:, left], mu[:, left]
+        previous = largest[left].max()
+        for _ in range(max_iter - 1):
+            mu_left, step = _newton_step(mu_left, q_left, w_left)
+            largest = np.abs(step).max(initial=0.0)
+            if steps_converged(largest, previous, tol):
+                break
+            previous = largest
+        mu[:, left] = mu_left
+    return mu.reshape((4,) + batch)
+
+
+def chordal_mean(q, w):
+    """The normalised weighted sum of unit quaternions ``q`` ``(4, n, ...)``, each signed to
+    agree with the running sum before it is added (``q`` and ``-q`` alike): ``(4, ...)``.
+
+    Its condition ``Σ_n w_n sin(θ_n / 2) t_n = 0`` (``t_n`` the unit tangent at the mean towards
+    ``q_n`` on S^3) is the Fréchet mean's with ``sin(θ/2)`` for ``θ/2``: the two means agree to
+    third order in the spread. The running sum's norm never falls (a point is added on its
+    side), so it stays at least the largest weight.
+    """
+    acc = w[0] * q[:, 0]
+    for k in range(1, q.shape[1]):
+        qk = q[:, k]
+        dot = acc[0] * qk[0] + acc[1] * qk[1] + acc[2] * qk[2] + acc[3] * qk[3]
+        acc += np.copysign(w[k], dot) * qk
+    return acc / np.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2] + acc[3] * acc[3])
+
+
+def _newton_step(mu, q, w):
+    """One Newton step of the weighted Fréchet mean from ``mu`` ``(4, ...)``: the new estimate
+    and the step ``(3, ...)``.
+
+    ``r = μ⁻¹ ⊗ q`` as one contraction with the matrix of left products by ``μ⁻¹``; the log map
+    ``u = 2 atan2(s, |r_w|) / s · sign(r_w) v`` of :func:`rotation_vectors` (its sign on the
+    factor); the Hessian ``Σ w (a I + (1 - a) n nᵀ)``, ``a = (θ/2) cot(θ/2)`` from the log map's
+    own half-angle (``half · |r_w| / s``, bounded below: at half a turn from a point the
+    curvature term vanishes) and ``n = v / s``. Written without branches: ``(1 - a) / s²``
+    carries an absolute error of ``eps`` into ``v vᵀ``, and ``0 / tiny`` is the limit at ``s = 0``.
+    """
+    r = np.einsum("ijn,jkn->ikn", _inverse_left_matrix(mu), q)  # (4, n, N)
+    v, rw = r[:3], r[3]
+    s2 = np.einsum("ikn,ikn->kn", v, v)
+    s = np.sqrt(s2)
+    w_abs = np.abs(rw)
+    half = np.arctan2(s, w_abs)
+    grad = np.einsum("kn,ikn->in", w * np.copysign(2.0 * half / np.maximum(s, 1e-300), rw), v)
+    a = np.maximum((half + 1e-300) * w_abs / (s + 1e-300), 0.1)  # 1 at s = 0
+    H = np.einsum("kn,ikn,jkn->ijn", w * (1.0 - a) / (s2 + 1e-300), v, v)
+    diag = np.einsum("kn,kn->n", w, a)
+    step = solve_sym3([[H[0, 0]], [H[1, 0], H[1, 1]], [H[2, 0], H[2, 1], H[2, 2]]], diag, grad)
+    return quat_multiply(mu, exp_quat(step)), step
+
+
+def _inverse_left_matrix(b):
+    """Matrices ``(4, 4, ...)`` of the left products ``q -> b⁻¹ ⊗ q`` (unit ``b``, ``(x, y, z, w)``
+    order): :func:`relative_rotation` (without its sign) as one contraction."""
+    bx, by, bz, bw = b
+    return np.array([[bw, bz, -by, -bx], [-bz, bw, bx, -by], [by, -bx, bw, -bz], [bx, by, bz, bw]])
 
 
 def steps_converged(largest, previous, tol=FRECHET_TOL):
