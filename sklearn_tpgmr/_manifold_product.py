@@ -268,31 +268,23 @@ def _poly_skew(u, theta2, c1, c2):
     return out
 
 
+# q -> μ⁻¹ ⊗ q and q -> μ ⊗ q as 4 x 4 matrices: entry [i, j] is SIGN[i, j] * μ[INDEX[i, j]].
+_INDEX = np.array([[3, 2, 1, 0], [2, 3, 0, 1], [1, 0, 3, 2], [0, 1, 2, 3]])
+_INV_LEFT_SIGN = np.array([[1, 1, -1, -1], [-1, 1, 1, -1], [1, -1, 1, -1], [1, 1, 1, 1]])
+_LEFT_SIGN = np.array([[1, -1, 1, 1], [1, 1, -1, 1], [-1, 1, 1, 1], [-1, -1, -1, 1]])
+
+
+def _quat_matrix(mu, sign):
+    """The ``(4, 4, ...)`` matrices of ``q -> μ⁻¹ ⊗ q`` or ``q -> μ ⊗ q`` (``sign``)."""
+    return mu[_INDEX] * sign.reshape(sign.shape + (1,) * (mu.ndim - 1)).astype(float)
+
+
 def _relative(mu, q):
     """``μ⁻¹ ⊗ q_p`` for ``mu`` ``(4, ...)`` and ``q`` ``(4, P, ...)``, on the hemisphere
-    ``w >= 0`` (:func:`~sklearn_tpgmr._manifold_soa.relative_rotation` into one buffer)."""
-    bx, by, bz, bw = (c[None] for c in mu)
-    qx, qy, qz, qw = q
-    out = np.empty((4,) + np.broadcast_shapes(bx.shape, qx.shape))
-    t = np.empty(out.shape[1:])
-    x, y, z, w = out
-    np.multiply(bw, qw, out=w)
-    w += np.multiply(bx, qx, out=t)
-    w += np.multiply(by, qy, out=t)
-    w += np.multiply(bz, qz, out=t)
-    np.multiply(bw, qx, out=x)
-    x -= np.multiply(bx, qw, out=t)
-    x -= np.multiply(by, qz, out=t)
-    x += np.multiply(bz, qy, out=t)
-    np.multiply(bw, qy, out=y)
-    y += np.multiply(bx, qz, out=t)
-    y -= np.multiply(by, qw, out=t)
-    y -= np.multiply(bz, qx, out=t)
-    np.multiply(bw, qz, out=z)
-    z -= np.multiply(bx, qy, out=t)
-    z += np.multiply(by, qx, out=t)
-    z -= np.multiply(bz, qw, out=t)
-    np.negative(out, out=out, where=w < 0)  # q and -q: the same relative rotation
+    ``w >= 0`` (:func:`~sklearn_tpgmr._manifold_soa.relative_rotation` as one matrix product
+    per cell: fewer, larger array operations)."""
+    out = np.einsum("ij...,jp...->ip...", _quat_matrix(mu, _INV_LEFT_SIGN), q)
+    np.negative(out, out=out, where=out[3] < 0)  # q and -q: the same relative rotation
     return out
 
 
@@ -346,29 +338,30 @@ def _times_exp(mu, step):
     """``μ ⊗ exp(step)`` for ``mu`` ``(4, ...)`` and rotation vectors ``step`` ``(3, ...)``."""
     theta = np.sqrt(np.einsum("i...,i...->...", step, step))
     half = 0.5 * theta
-    e = step * (np.sin(half) / np.maximum(theta, 1e-300))  # step = 0: any factor
-    return S.quat_multiply(mu, (e[0], e[1], e[2], np.cos(half)))
+    e = np.empty((4,) + theta.shape)
+    np.multiply(step, np.sin(half) / np.maximum(theta, 1e-300), out=e[:3])  # step = 0: any
+    np.cos(half, out=e[3])
+    return np.einsum("ij...,j...->i...", _quat_matrix(mu, _LEFT_SIGN), e)
+
+
+# The adjugate of a 3 x 3 matrix (flattened entries, row-major): adj = M[A] M[B] - M[C] M[D].
+_ADJ = np.array(
+    [
+        [[4, 8, 5, 7], [2, 7, 1, 8], [1, 5, 2, 4]],
+        [[5, 6, 3, 8], [0, 8, 2, 6], [2, 3, 0, 5]],
+        [[3, 7, 4, 6], [1, 6, 0, 7], [0, 4, 1, 3]],
+    ]
+).reshape(9, 4)
 
 
 def inverse3(M):
     """Inverses of 3 x 3 matrices stored entry by entry ``(3, 3, ...)``, by the adjugate."""
-    out = np.empty(M.shape)
-    t = np.empty(M.shape[2:])
-    for r in range(3):
-        r1, r2 = (k for k in range(3) if k != r)
-        for c in range(3):
-            c1, c2 = (k for k in range(3) if k != c)
-            # adj[r, c]: the cofactor of M[c, r]
-            a = out[r, c]
-            np.multiply(M[c1, r1], M[c2, r2], out=a)
-            a -= np.multiply(M[c1, r2], M[c2, r1], out=t)
-            if (r + c) % 2:
-                np.negative(a, out=a)
-    det = M[0, 0] * out[0, 0]
-    det += np.multiply(M[0, 1], out[1, 0], out=t)
-    det += np.multiply(M[0, 2], out[2, 0], out=t)
-    out /= det
-    return out
+    flat = M.reshape((9,) + M.shape[2:])
+    adj = flat[_ADJ[:, 0]] * flat[_ADJ[:, 1]]
+    adj -= flat[_ADJ[:, 2]] * flat[_ADJ[:, 3]]
+    det = np.einsum("j...,j...->...", flat[:3], adj[::3])  # row 0 of M, column 0 of adj
+    adj /= det
+    return adj.reshape(M.shape)
 
 
 def det3(M):

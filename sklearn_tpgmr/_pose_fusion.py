@@ -106,13 +106,12 @@ class PoseGMRFusion:
         eo = np.swapaxes(B, -1, -2) @ state["eo"]  # (Q, P, a, 3 T)
         me = A @ state["me"] + b[..., None]  # (Q, P, a, T)
         mq = _left_matrix(qA) @ state["mq"]  # (Q, P, 4, T)
-        # Entries first as views (no copies): the kernel's arithmetic runs along the steps axis,
-        # contiguous in every one of them.
+        first = np.ascontiguousarray  # entries first (a copy costs less than strided sums)
         return (
-            np.moveaxis(me, (0, 2), (2, 0)),
-            np.moveaxis(mq, (0, 2), (2, 0)),
-            np.moveaxis(ee.reshape(Q, P, a, a, T), (0, 1), (3, 2)),  # (a, a, P, Q, T)
-            np.moveaxis(eo.reshape(Q, P, a, 3, T), (0, 1), (3, 2)),
+            first(np.moveaxis(me, (0, 2), (2, 0))),
+            first(np.moveaxis(mq, (0, 2), (2, 0))),
+            first(np.moveaxis(ee.reshape(Q, P, a, a, T), (0, 1), (3, 2))),  # (a, a, P, Q, T)
+            first(np.moveaxis(eo.reshape(Q, P, a, 3, T), (0, 1), (3, 2))),
             state["oo"],
         )
 
