@@ -30,6 +30,11 @@ import numpy as np
 
 from ._em import normalize_log_prob
 
+try:  # NumPy's batched Cholesky itself, without np.linalg.cholesky's checks and error state
+    from numpy.linalg._umath_linalg import cholesky_lo as _cholesky_lo
+except ImportError:  # pragma: no cover - a NumPy without it: the public function
+    _cholesky_lo = None
+
 __all__ = ["QuadraticDesign"]
 
 _LOG_2PI = np.log(2.0 * np.pi)
@@ -72,10 +77,22 @@ def _layout(P, D):
     coef_map[p, 1 + iu, 1 + ju, T * p + np.arange(T)] = np.where(iu == ju, -0.5, -1.0)
     coef_map[p, 1 + np.arange(D), 0, n_quadratic + D * p + np.arange(D)] = -1.0
     coef_map[:, 0, 0, -1] = -0.5
+    # The extended matrices [[A, I], [I, c I]] (QuadraticDesign.factor) in one gather from the
+    # scaled sums followed by three constant columns 0, 1 and c (QuadraticDesign.extended).
+    zero, one, big = n_columns, n_columns + 1, n_columns + 2
+    extended = np.full((P, 2 * E, 2 * E), zero, dtype=np.intp)
+    extended[:, :E, :E] = gather
+    extended[:, 0, 0] = one
+    diagonal = np.arange(E)
+    extended[:, E + diagonal, diagonal] = extended[:, diagonal, E + diagonal] = one
+    extended[:, E + diagonal, E + diagonal] = big
     out = {
         "left": left,
         "right": right,
         "gather": gather,
+        "extended": extended,
+        # The scaled sums' columns that hold the diagonal second moments E[x_i²], (P, D).
+        "diagonal": T * frames + row[np.arange(D), np.arange(D)],
         "coef_map": coef_map.reshape(P * E * E, n_columns),
         "n_quadratic": n_quadratic,
         "n_columns": n_columns,
@@ -115,7 +132,8 @@ class QuadraticDesign:
         self.n_columns = self._layout["n_columns"]
         self._block = max(1, _BLOCK_DOUBLES // self.n_columns)
         self._phi = None
-        self._extended = {}  # QuadraticDesign.factor's constant blocks, per shape
+        self._extended = {}  # QuadraticDesign.extend's constant blocks, per shape
+        self._workspaces = {}  # EM's buffers, per number of components (_Workspace)
         if self.n_columns * N <= (_CACHE_DOUBLES if cache_doubles is None else cache_doubles):
             self._phi = self._rows(0, N)
 
@@ -138,33 +156,73 @@ class QuadraticDesign:
             yield start, stop, self._rows(start, stop)
 
     # -- parameters ------------------------------------------------------------------------------
-    def augmented(self, sums, reg=None, floor=_COUNT_FLOOR):
-        """Counts ``(K,)`` and augmented matrices ``(K, P, D + 1, D + 1)`` from ``resp @ Φᵀ``.
+    # EM holds each component in each frame as its augmented matrix A (D + 1, D + 1) or as the
+    # extended matrix [[A, I], [I, c I]] that factor() takes; whatever reads A reads the first
+    # D + 1 rows and columns, so the two serve alike.
+    def extended(self, sums, reg=None, floor=_COUNT_FLOOR):
+        """Counts ``(K,)`` and extended matrices ``(K, P, 2 (D + 1), 2 (D + 1))`` from
+        ``resp @ Φᵀ``.
 
-        ``A = [[1, μᵀ], [μ, Σ r x xᵀ / n + reg]]`` about :attr:`centre`, with the counts
+        The upper left block is the augmented matrix ``A = [[1, μᵀ], [μ, Σ r x xᵀ / n + reg]]``
+        about :attr:`centre`, the rest ``[[·, I], [I, c I]]`` (:meth:`factor`); the counts are
         ``n = Σ r + floor`` (PbDlib's 10 eps: an empty component divides by it, not by zero);
-        ``reg`` from :meth:`regularizer`.
+        ``reg`` from :meth:`regularizer`. One gather from the scaled sums and three constant
+        columns (0, 1 and c) builds the whole matrix, in a buffer of the design's that the next
+        call overwrites (EM's M-steps follow one another).
         """
         counts = sums[:, -1] + floor
-        A = sums.take(self._layout["gather"], axis=1)
-        A /= counts.reshape(-1, 1, 1, 1)
-        A[..., 0, 0] = 1.0
+        work = self._workspace(sums.shape[0])
+        np.divide(sums, counts[:, None], out=work.head)
         if reg is not None:
-            A += reg
-        return counts, A
+            np.add(work.scaled, reg, out=work.scaled)
+        # mode="clip": the indices are in range, and the other modes buffer the output.
+        work.scaled.take(self._layout["extended"], axis=1, out=work.extended, mode="clip")
+        return counts, work.extended
+
+    def maximize(self, sums, reg):
+        """EM's M-step: :meth:`extended`, then their factors (:meth:`factor`) and the
+        diagonals that tell a degenerate covariance, in the design's buffers.
+
+        Returns the counts ``(K,)``, the extended matrices, the factors ``(L, L^{-T})`` and
+        the diagonals ``(K, P, D)`` of the covariances' Cholesky factors and of the covariances
+        themselves; the factors and diagonals are None when the factorisation fails (call
+        :meth:`factor` for the verdict). Run it under ``np.errstate(invalid="raise")``:
+        NumPy's Cholesky reports a failure through that flag (and otherwise warns).
+        """
+        counts, extended = self.extended(sums, reg)
+        work = self._workspaces[sums.shape[0]]
+        try:
+            if _cholesky_lo is None:
+                work.factor[...] = np.linalg.cholesky(extended)
+            else:
+                _cholesky_lo(extended, signature="d->d", out=work.factor)
+        except (FloatingPointError, np.linalg.LinAlgError):
+            return counts, extended, None, None, None
+        diag = work.augmented_diagonal - work.centred * work.centred
+        return counts, extended, work.factors, work.root, diag
+
+    def _workspace(self, K):
+        """EM's buffers for ``K`` components (:class:`_Workspace`), made at the first use."""
+        work = self._workspaces.get(K)
+        if work is None:
+            work = self._workspaces[K] = _Workspace(self, K)
+        return work
 
     def regularizer(self, reg_covar):
-        """``reg_covar`` (a float, or per frame and dimension ``(P, D)``) as the augmented
-        matrices' diagonal ``(P, D + 1, D + 1)`` (nothing on the first row and column)."""
+        """``reg_covar`` (a float, or per frame and dimension ``(P, D)``) as the row that
+        :meth:`extended` adds to the scaled sums: on the columns of the diagonal second moments,
+        so on the diagonal of the augmented matrices' lower block."""
         P, D = self.shape
-        reg = np.zeros((P, D + 1, D + 1))
-        reg[:, 1:, 1:] = np.asarray(reg_covar, dtype=float)[..., None] * np.eye(D)
+        reg = np.zeros(self.n_columns + 3)
+        reg[self._layout["diagonal"]] = np.broadcast_to(np.asarray(reg_covar, dtype=float), (P, D))
         return reg
 
     def parameters(self, A):
-        """Means ``(K, P, D)`` and covariances (the Schur complements, exactly symmetric)."""
-        centred = A[..., 0, 1:]
-        covariances = A[..., 1:, 1:] - centred[..., :, None] * centred[..., None, :]
+        """Means ``(K, P, D)`` and covariances (the Schur complements, exactly symmetric) of the
+        augmented (or extended) matrices."""
+        E = self.shape[1] + 1
+        centred = A[..., 0, 1:E]
+        covariances = A[..., 1:E, 1:E] - centred[..., :, None] * centred[..., None, :]
         return centred + self.centre, covariances
 
     def augment(self, means, covariances):
@@ -177,16 +235,9 @@ class QuadraticDesign:
         A[..., 1:, 1:] = covariances + centred[..., :, None] * centred[..., None, :]
         return A
 
-    def factor(self, A):
-        """Lower Cholesky factors ``L`` of the augmented matrices ``A`` and their ``L^{-T}``.
-
-        One factorisation gives both: the factor of ``[[A, I], [I, c I]]`` is
-        ``[[L, 0], [L^{-T}, chol(c I - A^{-1})]]``, and with ``c`` (``_EXTENDED_DIAGONAL``) far
-        above every entry of ``A^{-1}`` the matrix is SPD whenever ``A`` is (LAPACK forms
-        ``L^{-T}`` by the forward substitution of ``L X = I``). Should it fail for an ``A`` that
-        is SPD (an inverse beyond the doubles' range), ``L`` and its inverse are computed
-        apart. Raises :class:`numpy.linalg.LinAlgError` when ``A`` is not SPD.
-        """
+    def extend(self, A):
+        """The extended matrices ``[[A, I], [I, c I]]`` of augmented matrices ``A``
+        (:meth:`factor`)."""
         E = A.shape[-1]
         template = self._extended.get(A.shape)
         if template is None:  # the constant blocks, once per shape
@@ -196,22 +247,39 @@ class QuadraticDesign:
             self._extended[A.shape] = template
         extended = template.copy()
         extended[..., :E, :E] = A
+        return extended
+
+    def factor(self, A):
+        """Lower Cholesky factors ``L`` of the augmented matrices ``A`` and their ``L^{-T}``.
+
+        ``A``: augmented matrices ``(..., D + 1, D + 1)`` or their extended matrices
+        (:meth:`extend`, :meth:`extended`). One factorisation gives both: the factor of
+        ``[[A, I], [I, c I]]`` is ``[[L, 0], [L^{-T}, chol(c I - A^{-1})]]``, and with ``c``
+        (``_EXTENDED_DIAGONAL``) far above every entry of ``A^{-1}`` the matrix is SPD whenever
+        ``A`` is (LAPACK forms ``L^{-T}`` by the forward substitution of ``L X = I``). Should it
+        fail for an ``A`` that is SPD (an inverse beyond the doubles' range), ``L`` and its
+        inverse are computed apart. Raises :class:`numpy.linalg.LinAlgError` when ``A`` is not
+        SPD.
+        """
+        E = self.shape[1] + 1
+        if A.shape[-1] == E:
+            A = self.extend(A)
         try:
-            factor = np.linalg.cholesky(extended)
+            factor = np.linalg.cholesky(A)
         except np.linalg.LinAlgError:
-            L = np.linalg.cholesky(A)  # raises when A is not SPD
-            return L, np.linalg.inv(L).transpose(0, 1, 3, 2)
+            L = np.linalg.cholesky(A[..., :E, :E])  # raises when A is not SPD
+            return L, np.linalg.inv(L).swapaxes(-1, -2)
         return factor[..., :E, :E], factor[..., E:, :E]
 
     def coefficients(self, weights, factor, half_log_det):
         """Coefficients ``(K, C)`` of ``log π_k + Σ_j log N(x^(j) | μ_k^(j), Σ_k^(j))`` on ``Φ``.
 
         ``factor``: the lower Cholesky factors ``L`` of the augmented matrices
-        (:meth:`augmented`) and their ``L^{-T}`` (:meth:`factor`); ``half_log_det`` (K,) half
+        (:meth:`extended`) and their ``L^{-T}`` (:meth:`factor`); ``half_log_det`` (K,) half
         the log-determinants of the covariances summed over frames.
         """
         inverse_t = factor[1]  # A^{-1} = L^{-T} L^{-1}
-        entries = np.matmul(inverse_t, inverse_t.transpose(0, 1, 3, 2))
+        entries = np.matmul(inverse_t, inverse_t.swapaxes(-1, -2))
         coef = entries.reshape(weights.shape[0], -1) @ self._layout["coef_map"]
         coef[:, -1] += np.log(weights) - half_log_det + self._layout["constant"]
         return coef
@@ -228,10 +296,11 @@ class QuadraticDesign:
         """The E-step and the M-step's sums in one pass over the points.
 
         Returns the log-likelihood of every point ``(N,)`` and the sums ``resp @ Φᵀ`` (K, C)
-        of the responsibilities of the components with ``coef``, which :meth:`augmented` reads.
+        of the responsibilities of the components with ``coef``, which :meth:`extended` reads.
         """
-        if self._phi is not None:  # one block: the fewest calls
-            log_norm, resp = normalize_log_prob(coef @ self._phi, axis=0)
+        if self._phi is not None:  # one block: the fewest calls, in a buffer
+            log_prob = np.matmul(coef, self._phi, out=self._workspace(coef.shape[0]).log_prob)
+            log_norm, resp = normalize_log_prob(log_prob, axis=0)
             return log_norm, resp @ self._phi.T
         log_norm = np.empty(self.n_points)
         sums = np.zeros((coef.shape[0], self.n_columns))
@@ -251,9 +320,35 @@ class QuadraticDesign:
 
     def moments(self, sums, ddof=0.0, floor=_COUNT_FLOOR):
         """Counts ``(K,)``, means ``(K, P, D)`` and covariances ``Σ r (x - μ)(x - μ)ᵀ / (n - ddof)``
-        from the sums ``resp @ Φᵀ`` (counts as in :meth:`augmented`)."""
-        counts, A = self.augmented(sums, floor=floor)
+        from the sums ``resp @ Φᵀ`` (counts as in :meth:`extended`)."""
+        counts, A = self.extended(sums, floor=floor)
         means, covariances = self.parameters(A)
         if ddof:
             covariances *= (counts / (counts - ddof)).reshape(-1, 1, 1, 1)
         return counts, means, covariances
+
+
+class _Workspace:
+    """EM's buffers for one number of components ``K``, and views into them that stay valid.
+
+    ``scaled`` (K, C + 3): the sums over the counts, then the constants 0, 1 and c that
+    :meth:`QuadraticDesign.extended` gathers from (``head``: its first C columns);
+    ``extended`` (K, P, 2E, 2E) and ``factor``, its Cholesky factor; ``log_prob`` (K, N) when
+    ``Φ`` is kept. The views: ``factors`` (``L``, ``L^{-T}``), ``root`` the diagonal of the
+    covariances' factors, ``centred`` the means about the centre and ``augmented_diagonal``
+    the diagonal of the second moments ``E[x xᵀ] + reg`` (``(K, P, D)`` each).
+    """
+
+    def __init__(self, design, K):
+        P, D = design.shape
+        E, C = D + 1, design.n_columns
+        self.scaled = np.empty((K, C + 3))
+        self.scaled[:, C:] = (0.0, 1.0, _EXTENDED_DIAGONAL)
+        self.head = self.scaled[:, :C]
+        self.extended = np.empty((K, P, 2 * E, 2 * E))
+        self.factor = np.empty_like(self.extended)
+        self.log_prob = None if design._phi is None else np.empty((K, design.n_points))
+        self.factors = self.factor[..., :E, :E], self.factor[..., E:, :E]
+        self.root = self.factor.diagonal(0, -2, -1)[..., 1:E]
+        self.centred = self.extended[..., 0, 1:E]
+        self.augmented_diagonal = self.extended.diagonal(0, -2, -1)[..., 1:E]

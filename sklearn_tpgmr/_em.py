@@ -24,11 +24,12 @@ def normalize_log_prob(log_prob, axis=0):
     """Log-normaliser and responsibilities of finite log-probabilities, along ``axis``.
 
     A plain max / exp / sum (scipy's ``logsumexp`` handles infinities and signs, which EM's
-    log-probabilities never have, at several times the cost on small arrays).
+    log-probabilities never have, at several times the cost on small arrays). The
+    responsibilities overwrite ``log_prob``.
     """
     # The ufuncs' own reductions: the array methods add a Python call each.
     top = np.maximum.reduce(log_prob, axis=axis, keepdims=True)
-    resp = log_prob - top
+    resp = np.subtract(log_prob, top, out=log_prob)
     # Below e^-600 of the largest, a term changes no sum (nor, at 1e-261, any product after it);
     # clipped there, exp and the products that follow stay off the slow path of subnormals.
     np.maximum(resp, _LOG_FLOOR, out=resp)

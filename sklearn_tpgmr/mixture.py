@@ -80,7 +80,8 @@ def _coefficients(design, weights, augmented, factor=None, half_log_det=None):
         try:
             factor = design.factor(augmented)
         except np.linalg.LinAlgError:
-            G.cholesky(augmented)  # raises the error that names the problem
+            E = design.shape[1] + 1
+            G.cholesky(augmented[..., :E, :E])  # raises the error that names the problem
             raise
     if half_log_det is None:
         half_log_det = _half_log_det(factor[0].diagonal(0, -2, -1)[..., 1:])
@@ -152,6 +153,12 @@ def _clearly_regular(root, diag):
     return bool(np.minimum.reduce(np.multiply.reduce(ratio, axis=-1), axis=None) > bound)
 
 
+def _clearly_healthy(weights, N, root, diag):
+    """Whether no component is empty and every one clearly regular (:func:`_clearly_regular`):
+    the smallest prior's count is enough (w -> w N is monotone)."""
+    return float(np.minimum.reduce(weights)) * N >= _MIN_COUNT and _clearly_regular(root, diag)
+
+
 def _half_log_det(root):
     """Half the log-determinants summed over frames ``(K,)`` from Cholesky diagonals
     ``(K, P, D)`` (the E-step's term, without a doubling and halving)."""
@@ -217,10 +224,10 @@ def _repair(design, data, weights, augmented, n_iter, reseeds, spent):
     ``reseeds`` records ``(n_iter, count)`` and ``spent`` (K,) the components already re-seeded:
     re-seeding one again would only chase data that do not support it, so it is kept if
     ``reg_covar`` holds it positive definite, and is an error if its covariance is singular.
-    Returns the parameters (priors and augmented matrices, :meth:`QuadraticDesign.augmented`)
-    with, when computed, the Cholesky factors of the augmented matrices with their inverses
-    (:meth:`QuadraticDesign.factor`) and half the covariances' summed log-determinants (the
-    next E-step's).
+    Returns the parameters (priors and augmented matrices, or their extended matrices,
+    :meth:`QuadraticDesign.extended`) with, when computed, the Cholesky factors of the
+    augmented matrices with their inverses (:meth:`QuadraticDesign.factor`) and half the
+    covariances' summed log-determinants (the next E-step's).
     """
     # One factorisation for the check and the E-step: the lower block of the augmented
     # matrices' factor is the covariances' own.
@@ -230,11 +237,11 @@ def _repair(design, data, weights, augmented, n_iter, reseeds, spent):
         factor = None
     N = data.shape[0]
     if factor is not None:  # the usual case: _degenerate's fast path on the diagonals alone
+        E = design.shape[1] + 1
         root = factor[0].diagonal(0, -2, -1)[..., 1:]
-        centred = augmented[..., 0, 1:]
-        diag = augmented.diagonal(0, -2, -1)[..., 1:] - centred * centred
-        # No component empty: the smallest prior's count is enough (w -> w N is monotone).
-        if _clearly_regular(root, diag) and float(np.minimum.reduce(weights)) * N >= _MIN_COUNT:
+        centred = augmented[..., 0, 1:E]
+        diag = augmented.diagonal(0, -2, -1)[..., 1:E] - centred * centred
+        if _clearly_healthy(weights, N, root, diag):
             return weights, augmented, factor, _half_log_det(root)
     means, covariances = design.parameters(augmented)
     bad, singular, half_log_det = _degenerate(
@@ -308,25 +315,34 @@ def fit_tpgmm(
             return design.expectations(_coefficients(design, *params))
 
         def m_step(sums):
-            counts, augmented = design.augmented(sums, reg)
-            return counts / N, augmented, None, None
+            # The M-step with its factorisation and _repair's fast verdict, in the design's
+            # buffers: when it clears, repair has nothing to do.
+            counts, extended, factor, root, diag = design.maximize(sums, reg)
+            weights = counts / N
+            if factor is not None and _clearly_healthy(weights, N, root, diag):
+                return weights, extended, factor, _half_log_det(root)
+            return weights, extended, None, None
 
         def repair(params, n_iter):
+            if params[3] is not None:  # the M-step's verdict: nothing degenerate
+                return params, False
             count = len(reseeds)
             params = _repair(design, data, *params[:2], n_iter, reseeds, spent)
             return params, len(reseeds) > count
 
-        (weights, augmented, *_), diagnostics = run_em(
-            params,
-            e_step,
-            m_step,
-            tol=tol,
-            max_iter=max_iter,
-            repair=repair,
-            verbose=verbose,
-            name=name,
-            stacklevel=5,  # fit_tpgmm <- _fit_mixture <- fit <- _fit_context <- caller
-        )
+        # NumPy's Cholesky (QuadraticDesign.maximize) tells a failure by the invalid flag.
+        with np.errstate(invalid="raise"):
+            (weights, augmented, *_), diagnostics = run_em(
+                params,
+                e_step,
+                m_step,
+                tol=tol,
+                max_iter=max_iter,
+                repair=repair,
+                verbose=verbose,
+                name=name,
+                stacklevel=5,  # fit_tpgmm <- _fit_mixture <- fit <- _fit_context <- caller
+            )
         means, covariances = design.parameters(augmented)
     if reseeds:
         warnings.warn(

@@ -219,3 +219,88 @@ def test_narrow_components_lose_at_most_the_bound_of_their_distance_to_the_mean(
     assert err.max() < 1e-10
     assert_allclose(model.means_, ref["means"], rtol=0, atol=1e-10)
     assert_allclose(model.weights_, ref["weights"], rtol=0, atol=1e-10)
+
+
+def _written_out_augmented(data, resp, centre, reg):
+    """``[[1, μᵀ], [μ, Σ r x xᵀ / n + reg]]`` about ``centre``, summed point by point (einsum)."""
+    x = data - centre  # (N, P, D)
+    n = resp.sum(axis=1) + design_module._COUNT_FLOOR  # (K,)
+    first = np.einsum("kn,npi->kpi", resp, x) / n[:, None, None]
+    second = np.einsum("kn,npi,npj->kpij", resp, x, x) / n[:, None, None, None]
+    K, (P, D) = resp.shape[0], data.shape[1:]
+    A = np.empty((K, P, D + 1, D + 1))
+    A[..., 0, 0] = 1.0
+    A[..., 0, 1:] = A[..., 1:, 0] = first
+    A[..., 1:, 1:] = second + reg[..., :, None] * np.eye(D)
+    return n, A
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_extended_is_the_augmented_matrix_beside_identities(shape, monkeypatch):
+    # The M-step's one gather: the written-out moments (plus the regulariser on the diagonal)
+    # upper left, I beside them and c I below right.
+    data, *_ = _problem(shape, seed=7)
+    N, P, D, K = shape
+    resp = np.random.default_rng(8).dirichlet(np.ones(K), size=N).T
+    scales = np.std(data, axis=0) + 1.0
+    reg = 1e-2 * scales**2  # (P, D), per frame and dimension
+    for design in _designs(data, monkeypatch):
+        want_n, want = _written_out_augmented(data, resp, design.centre, reg)
+        counts, extended = design.extended(design.sums(resp), design.regularizer(reg))
+        E = D + 1
+        assert extended.shape == (K, P, 2 * E, 2 * E)
+        assert_allclose(counts, want_n, rtol=1e-13)
+        magnitude = np.abs(want).max(axis=(-2, -1), keepdims=True)
+        assert np.all(np.abs(extended[..., :E, :E] - want) <= 1e-13 * magnitude)
+        eye = np.broadcast_to(np.eye(E), (K, P, E, E))
+        assert np.array_equal(extended[..., E:, :E], eye)
+        assert np.array_equal(extended[..., :E, E:], eye)
+        assert np.array_equal(extended[..., E:, E:], design_module._EXTENDED_DIAGONAL * eye)
+
+
+@pytest.mark.parametrize("public", [False, True], ids=["numpy gufunc", "np.linalg.cholesky"])
+@pytest.mark.parametrize("shape", SHAPES)
+def test_maximize_gives_the_factors_and_the_diagonals_of_the_covariances(
+    shape, public, monkeypatch
+):
+    data, *_ = _problem(shape, seed=9)
+    N, P, D, K = shape
+    E = D + 1
+    if public:  # a NumPy without the private gufunc: the public function, same results
+        monkeypatch.setattr(design_module, "_cholesky_lo", None)
+    resp = np.random.default_rng(10).dirichlet(np.ones(K), size=N).T
+    reg = 1e-2 * (np.std(data, axis=0) + 1.0) ** 2
+    design = QuadraticDesign(data)
+    _, A = _written_out_augmented(data, resp, design.centre, reg)
+    with np.errstate(invalid="raise"):
+        counts, extended, (L, inverse_t), root, diag = design.maximize(
+            design.sums(resp), design.regularizer(reg)
+        )
+    want = np.linalg.cholesky(A)
+    scale = want.diagonal(0, -2, -1)[..., None, :]  # each column relative to its diagonal
+    assert_allclose(L / scale, want / scale, rtol=0, atol=1e-12)
+    eye = np.broadcast_to(np.eye(E), A.shape)  # L^{-T} Lᵀ = I
+    assert_allclose(inverse_t @ np.swapaxes(want, -1, -2), eye, rtol=0, atol=1e-12)
+    covariances = A[..., 1:, 1:] - A[..., 1:, :1] * A[..., :1, 1:]  # the Schur complement
+    assert_allclose(root, np.linalg.cholesky(covariances).diagonal(0, -2, -1), rtol=1e-10)
+    assert_allclose(diag, covariances.diagonal(0, -2, -1), rtol=1e-12)
+
+
+@pytest.mark.parametrize("public", [False, True], ids=["numpy gufunc", "np.linalg.cholesky"])
+def test_maximize_tells_a_failed_factorisation(public, monkeypatch):
+    # A negative regulariser leaves a second-moment matrix indefinite: no factors, no
+    # diagonals (EM's repair then decides), and no RuntimeWarning.
+    data, *_ = _problem((50, 2, 3, 3), seed=11)
+    if public:
+        monkeypatch.setattr(design_module, "_cholesky_lo", None)
+    resp = np.random.default_rng(12).dirichlet(np.ones(3), size=50).T
+    design = QuadraticDesign(data)
+    reg = np.zeros((2, 3))
+    reg[1, 2] = -1e9
+    with np.errstate(invalid="raise"):
+        counts, extended, factor, root, diag = design.maximize(
+            design.sums(resp), design.regularizer(reg)
+        )
+    assert factor is None and root is None and diag is None
+    with pytest.raises(np.linalg.LinAlgError):
+        design.factor(extended)
