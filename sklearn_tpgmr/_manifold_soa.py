@@ -107,18 +107,19 @@ def frechet_mean(q, w, tol=FRECHET_TOL, max_iter=_MAX_ITER):
     ``q`` ``(4, n, ...)``, weights ``w`` ``(n, ...)`` summing to one over the points' axis
     ``n``; returns ``(4, ...)``.
 
-    Newton's method from the chordal mean (:func:`chordal_mean`, within ``O(θ³)`` of the
-    answer for points spread by ``θ``), which one Newton step usually finishes: the error left
-    after a step ``s`` is about ``C |s|²``, with ``C`` at most 0.12 measured (steps below 1e-3,
-    2 to 8 points spread by up to 2 rad), so a mean whose first step is at most ``sqrt(tol)``
-    is taken as within ``tol`` (``tests/test_pose_product.py`` checks it against the reference).
-    The others (17 % of the steps of the pick task's GMR) iterate on, gathered, under
-    :func:`steps_converged`'s rule.
+    Newton's method from a start that one Newton step usually finishes: the chordal mean
+    (:func:`chordal_mean`, within ``O(θ³)`` of the answer for points spread by ``θ``) reweighted
+    once towards the Fréchet mean (:func:`reweighted_mean`). The error left after a Newton step
+    ``s`` is about ``C |s|²``, with ``C`` at most 0.12 measured (steps below 1e-3, 2 to 8
+    points spread by up to 2 rad), so a mean whose first step is at most ``sqrt(tol)`` is taken
+    as within ``tol`` (``tests/test_pose_product.py`` checks it against the reference). The
+    others (none of the pick task's GMR steps; 17 % from the chordal mean alone) iterate on,
+    gathered, under :func:`steps_converged`'s rule.
     """
     n, batch = q.shape[1], q.shape[2:]
     q = q.reshape(4, n, -1)
     w = w.reshape(n, -1)
-    mu, step = _newton_step(chordal_mean(q, w), q, w)
+    mu, step = _newton_step(reweighted_mean(chordal_mean(q, w), q, w), q, w)
     largest = np.abs(step).max(axis=0)
     left = np.flatnonzero(largest > np.sqrt(tol))
     if left.size and max_iter > 1:
@@ -149,6 +150,24 @@ def chordal_mean(q, w):
         dot = acc[0] * qk[0] + acc[1] * qk[1] + acc[2] * qk[2] + acc[3] * qk[3]
         acc += np.copysign(w[k], dot) * qk
     return acc / np.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2] + acc[3] * acc[3])
+
+
+def reweighted_mean(c, q, w):
+    """One step of the fixed-point iteration of the Fréchet mean from ``c`` ``(4, ...)``:
+    ``Σ_n w_n (α_n / sin α_n) q_n`` normalised, ``α_n`` the angle on S^3 from ``c`` to the
+    nearer of ``±q_n`` (half the rotation angle), each ``q_n`` on ``c``'s side.
+
+    The Fréchet condition ``Σ w α t = 0`` (``t`` the unit tangents towards the points) with
+    ``q = cos α μ + sin α t`` says that the mean is this weighted sum's direction; the weights
+    move with ``c`` at second order in ``α``, so a step from the chordal mean leaves a small
+    fraction of its error (on the pick task's GMR, 2e-4 rad at most before, 4e-7 after).
+    ``α / sin α`` needs no precision near 1 (it is ``1 + α² / 6``); ``tiny / tiny`` is its limit.
+    """
+    dot = np.einsum("in,ikn->kn", c, q)
+    cos = np.minimum(np.abs(dot), 1.0)
+    ratio = (np.arccos(cos) + 1e-300) / (np.sqrt(1.0 - cos * cos) + 1e-300)
+    acc = np.einsum("kn,ikn->in", np.copysign(w * ratio, dot), q)
+    return acc / np.sqrt(np.einsum("in,in->n", acc, acc))
 
 
 def _newton_step(mu, q, w):
