@@ -7,7 +7,6 @@ PbDlib so that the same data and settings give PbDlib's parameters.
 """
 
 import contextlib
-import functools
 import numbers
 import warnings
 
@@ -27,6 +26,7 @@ from ._design import QuadraticDesign
 from ._docstrings import fill_doc
 from ._em import MIN_ITER, normalize_log_prob, run_em
 from ._local_data import local_data, regularization_scale, resolve_times
+from ._params import CachedParamsMixin
 from ._validation import (
     MAX_ABS_VALUE,
     Integers,
@@ -366,28 +366,16 @@ def fit_tpgmm(
     return {"weights": weights, "means": means, "covariances": covariances, **diagnostics}
 
 
-@functools.cache
-def _param_names(cls):
-    """scikit-learn's parameter names of an estimator class, once per class."""
-    return tuple(BaseEstimator._get_param_names.__func__(cls))
-
-
-class TPGMMFitMixin:
+class TPGMMFitMixin(CachedParamsMixin):
     """EM on demonstrations with the estimator's own TP-GMM parameters, for every estimator
     built on a TP-GMM (:class:`TPGMM`, :class:`~sklearn_tpgmr.TPGMR`,
     :class:`~sklearn_tpgmr.AlphaTPGMR`).
 
     The estimator has :class:`TPGMM`'s parameters (``n_components``, ``times``,
     ``init_params``, ``reg_covar``, ``reg_covar_init``, ``reg_covar_scale``, ``tol``,
-    ``max_iter``, ``random_state``, ``verbose``).
+    ``max_iter``, ``random_state``, ``verbose``); scikit-learn's parameter metadata is held
+    per class (:class:`~sklearn_tpgmr._params.CachedParamsMixin`).
     """
-
-    @classmethod
-    def _get_param_names(cls):
-        # scikit-learn reads the parameter names from the signature of __init__ at every
-        # get_params (so at every fit's parameter validation: inspect.signature, ~20 µs, a
-        # tenth of a small fit's fixed cost); they are fixed per class.
-        return list(_param_names(cls))
 
     def _fit_mixture(self, X, frames):
         """Validate the frames, run EM on validated demonstrations ``X``, set the fitted mixture.

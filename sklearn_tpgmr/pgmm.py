@@ -21,6 +21,7 @@ from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
 from ._criteria import PGMMCriteriaMixin
 from ._docstrings import fill_doc
 from ._em import run_em
+from ._params import CachedParamsMixin
 from ._validation import (
     N_JOBS,
     Integers,
@@ -234,7 +235,7 @@ def _fit_pgmm(xi, situations, estimator):
 
 
 @fill_doc
-class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, BaseEstimator):
+class MPGMM(PGMMCriteriaMixin, TrajectoryRegressorMixin, CachedParamsMixin, BaseEstimator):
     """Parametric Gaussian mixture model with GMR on time (the paper's mPGMM baseline).
 
     A single mixture over ``[t, x]`` in global coordinates whose centres are linear in a vector
