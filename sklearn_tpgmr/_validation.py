@@ -4,6 +4,7 @@ Every public entry point calls these before doing any work, so that a bad input 
 message naming the argument, what was expected and what was found.
 """
 
+import math
 import numbers
 import warnings
 
@@ -356,9 +357,10 @@ _UNIT_FACTORS = (1e-3, 1e-2, 1e-1, 10.0, 100.0, 1000.0)
 
 
 def _nearest_distance(origins, points):
-    """Median over the origins of the distance to the nearest point."""
+    """Median over the origins ``(n, k)`` of the distance to the nearest of ``points`` held
+    coordinates first, ``(k, m)``."""
     # Coordinates first, so that the broadcast subtraction runs along the points.
-    diff = origins.T[:, :, None] - np.ascontiguousarray(points.T)[:, None, :]
+    diff = origins.T[:, :, None] - points[:, None, :]
     # The root of the smallest squared distance is the smallest distance (the square root is
     # monotone and correctly rounded): one root per origin instead of one per pair.
     nearest = np.sort(np.sqrt(np.minimum.reduce(np.add.reduce(diff * diff, axis=0), axis=1)))
@@ -377,18 +379,30 @@ def warn_frame_units(X, frames):
     an error. Only the coordinates some frame offsets are compared.
     """
     b = frames[..., :-1, -1]
-    active = np.any(b != 0, axis=tuple(range(b.ndim - 1)))
-    if not active.any():
+    active = (b != 0).any(axis=tuple(range(b.ndim - 1)))
+    n_active = int(np.count_nonzero(active))
+    if not n_active:
         return
-    origins = b[..., active].reshape(-1, int(active.sum()))
-    points = X[..., active].reshape(-1, int(active.sum()))
+    if n_active == active.size:  # every coordinate: no selection
+        origins, points = b.reshape(-1, n_active), X.reshape(-1, n_active)
+    else:
+        origins, points = b[..., active].reshape(-1, n_active), X[..., active].reshape(-1, n_active)
     if len(origins) > 500 or len(points) > 2000:
         # A fixed subsample: the check is deterministic. (Below both sizes every row is used,
         # and nothing below depends on their order.)
         rng = np.random.default_rng(0)
         origins = origins[rng.permutation(len(origins))[:500]]
         points = points[rng.permutation(len(points))[:2000]]
-    extent = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+    # Coordinates first: the reductions and subtractions below run along the points.
+    points = np.ascontiguousarray(points.T)
+    span = np.maximum.reduce(points, axis=1) - np.minimum.reduce(points, axis=1)
+    extent = math.sqrt(float(span @ span))  # np.linalg.norm's arithmetic
+    # Each nearest distance can only grow when points are left out, and so can their median:
+    # if a sixty-fourth of the points already puts it within half the extent, all of them do
+    # (the usual case, at a fraction of the cost).
+    few = points[:, :: max(1, points.shape[1] // 64)]
+    if few.shape[1] < points.shape[1] and _nearest_distance(origins, few) <= 0.5 * extent:
+        return
     as_given = _nearest_distance(origins, points)
     if as_given <= 0.5 * extent:
         return

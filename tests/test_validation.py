@@ -252,3 +252,53 @@ def test_the_condition_bound_accepts_only_frames_the_exact_check_accepts():
             with pytest.raises(ValueError, match="ill-conditioned orientation block"):
                 check_frames(frames)
     assert not _well_conditioned(np.eye(3)[None])  # 3 x 3: the exact check decides
+
+
+def _unit_warning_written_out(X, frames):
+    """The frame-unit rule with SciPy's pairwise distances: warn when the median distance from
+    an origin to its nearest point exceeds half the points' extent and some power of ten on
+    the origins brings it below a tenth (frames and points of the coordinates some frame
+    offsets; every row, the sizes here are below the subsampling)."""
+    from scipy.spatial.distance import cdist
+
+    b = frames[..., :-1, -1]
+    active = np.any(b.reshape(-1, b.shape[-1]) != 0, axis=0)
+    if not active.any():
+        return False
+    origins, points = (
+        b[..., active].reshape(-1, active.sum()),
+        X[..., active].reshape(-1, active.sum()),
+    )
+    extent = np.linalg.norm(points.max(axis=0) - points.min(axis=0))
+    as_given = np.median(cdist(origins, points).min(axis=1))
+    if as_given <= 0.5 * extent:
+        return False
+    scaled = [
+        np.median(cdist(s * origins, points).min(axis=1)) for s in (1e-3, 1e-2, 0.1, 10, 100, 1e3)
+    ]
+    return min(scaled) < 0.1 * as_given
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_frame_unit_warning_follows_the_written_out_rule(seed):
+    # Frames from the demonstrations' own ends, then moved off by a factor, a shift or not at
+    # all; one coordinate never offset (left out of the check), moving frames for some seeds.
+    import warnings
+
+    from sklearn_tpgmr._validation import warn_frame_units
+
+    rng = np.random.default_rng(seed)
+    n, T, d = 3 + seed, 40 + 17 * seed, 3
+    X = np.cumsum(rng.normal(size=(n, T, d)), axis=1)
+    X[..., 2] = 0.0 if seed % 3 == 0 else X[..., 2]
+    ends = np.stack([X[:, 0], X[:, -1]], axis=1)  # (n, 2, d)
+    ends = ends * [1.0, 100.0, 1e-3, 1.0, 30.0, 1.0][seed] + [0.0, 0.0, 0.0, 0.0, 0.0, 50.0][seed]
+    frames = np.broadcast_to(np.eye(d + 1), (n, 2, d + 1, d + 1)).copy()
+    frames[..., :d, d] = ends
+    if seed == 1:  # moving frames (456 origins, below the subsampling): the same ends each step
+        frames = np.repeat(frames[:, None], T, axis=1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warn_frame_units(X, frames)
+    warned = any("frame origins look" in str(w.message) for w in caught)
+    assert warned == _unit_warning_written_out(X, frames), seed
