@@ -57,19 +57,56 @@ def inverse_frames(frames, det=None):
     return B, (B @ b[..., None])[..., 0]
 
 
+@functools.cache
+def _planar_forms():
+    """``W`` ``(81, 8)``: the products ``f_i f_j`` of a homogeneous 3 x 3 frame's entries (its last
+    row exactly ``[0, 0, 1]``) to ``[adj(A) (4 entries), adj(A) b, det A, ||A||_F^2]``.
+
+    Every entry of a 2 x 2 inverse frame is a quadratic form of the frame over its determinant
+    (``f_8 = 1`` makes the linear ones quadratic): one outer product and one matrix product.
+    """
+    W = np.zeros((9, 9, 8))
+    # f = [a00, a01, b0, a10, a11, b1, 0, 0, 1]
+    for column, terms in enumerate(
+        [
+            [(4, 8, 1)],  # adj(A) = [[a11, -a01], [-a10, a00]]
+            [(1, 8, -1)],
+            [(3, 8, -1)],
+            [(0, 8, 1)],
+            [(4, 2, 1), (1, 5, -1)],  # adj(A) b
+            [(3, 2, -1), (0, 5, 1)],
+            [(0, 4, 1), (1, 3, -1)],  # det A
+            [(0, 0, 1), (1, 1, 1), (3, 3, 1), (4, 4, 1)],  # ||A||_F^2
+        ]
+    ):
+        for i, j, sign in terms:
+            W[i, j, column] = sign
+    W = W.reshape(81, 8)
+    W.flags.writeable = False
+    return W
+
+
+def _planar_checked_inverse(frames, limit):
+    """:func:`checked_inverse` of 3 x 3 frames, from their quadratic forms
+    (:func:`_planar_forms`)."""
+    f = frames.reshape(-1, 9)
+    forms = (f[:, :, None] * f[:, None, :]).reshape(-1, 81) @ _planar_forms()
+    det, norm2 = forms[:, 6], forms[:, 7]
+    # For 2 x 2 matrices ||A^{-1}||_F = ||A||_F / |det A| (a zero or NaN det fails).
+    if not (norm2 < limit * np.abs(det)).all():
+        return None
+    inverse = forms[:, :6] / det[:, None]
+    batch = frames.shape[:-2]
+    return inverse[:, :4].reshape(batch + (2, 2)), inverse[:, 4:].reshape(batch + (2,))
+
+
 def checked_inverse(frames, limit):
     """:func:`inverse_frames` if ``||A||_F ||A^{-1}||_F < limit`` (a bound on cond_2) for every
-    frame, else None."""
+    frame, else None. The frames are finite, with exact homogeneous last rows."""
+    if frames.shape[-1] == 3:
+        return _planar_checked_inverse(frames, limit)
     A = frames[..., :-1, :-1]
     norm2 = np.einsum("...ij,...ij->...", A, A)
-    if A.shape[-1] == 2:
-        # For 2 x 2 matrices ||A^{-1}||_F = ||A||_F / |det A| (a zero or NaN det fails).
-        det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
-        bound = np.abs(det)
-        bound *= limit
-        if not (norm2 < bound).all():
-            return None
-        return inverse_frames(frames, det)
     if not (norm2 > 1e-200).all():
         return None
     with np.errstate(all="ignore"):
@@ -143,18 +180,11 @@ def _gmr_coefficients(B, c):
     return C
 
 
-def _static_moments(L, x, bs, log_weights, basis, return_cov):
-    """GMR on time of one Gaussian per component and query (static frames and weights).
-
-    ``L``: the LDL factors of the conditional precisions; ``x = [v, u]`` ``(d, 2, K, Q)``,
-    the conditional means being ``u - v tc``; ``bs = [s, b]`` ``(2, K, Q)``, the time marginals'
-    precisions and ``b = s (mean - t0)``. Every moment is a sum over components of the
-    responsibilities times a polynomial in time: one matrix product per query for all steps.
-    """
-    d, _, K, Q = x.shape
-    T = basis.shape[1]
-    # log r_k(t) = log π_k + (log s_k - b_k^2 / s_k) / 2 - s_k tc^2 / 2 + b_k tc.
-    coef = np.empty((3, K, Q))
+def _log_coefficients(bs, log_weights):
+    """The coefficients ``(3, K, Q)`` of ``[1, tc^2, tc]`` in the log-responsibilities, from the
+    time marginals ``bs = [s, b]`` ``(2, K, Q)``: ``log r_k(t) = log π_k + (log s_k - b_k^2 /
+    s_k) / 2 - s_k tc^2 / 2 + b_k tc``."""
+    coef = np.empty((3,) + bs.shape[1:])
     np.multiply(bs, _QUADRATIC_LINEAR, out=coef[1:])
     s, b = bs
     c = b * b
@@ -163,6 +193,20 @@ def _static_moments(L, x, bs, log_weights, basis, return_cov):
     log_s -= c
     log_s *= 0.5
     np.add(log_s, log_weights, out=coef[0])
+    return coef
+
+
+def _static_moments(coef, x, cov_k, basis, return_cov):
+    """GMR on time of one Gaussian per component and query (static frames and weights).
+
+    ``coef``: the log-responsibilities' coefficients ``(3, K, Q)`` (:func:`_log_coefficients`);
+    ``x = [v, u]`` ``(d, 2, K, Q)``, the conditional means being ``u - v tc``; ``cov_k``: the
+    conditional covariances ``(d, d, K, Q)`` (only read with ``return_cov``). Every moment is a
+    sum over components of the responsibilities times a polynomial in time: one matrix product
+    per query for all steps.
+    """
+    d, _, K, Q = x.shape
+    T = basis.shape[1]
     log_r = (coef.reshape(3, K * Q).T @ basis[:3]).reshape(K, Q, T)
     log_r -= log_r.max(axis=0)
     e = np.exp(log_r, out=log_r)
@@ -186,7 +230,7 @@ def _static_moments(L, x, bs, log_weights, basis, return_cov):
     np.multiply(rr[0], basis[1::2, None, None], out=rr[1:])  # times [tc^2, -tc]
     w = np.matmul(difference, x)[:, ::-1]  # [du, dv] of the pairs, (d, 2, n_pairs, Q)
     blocks = np.empty((d, d, K + 3 * n_pairs, Q))
-    G.ldl_inv_soa(L, out=blocks[:, :, :K])
+    blocks[:, :, :K] = cov_k
     # [du du^T | dv dv^T] in one product, then du dv^T + dv du^T.
     squares = blocks[:, :, K : K + 2 * n_pairs].reshape(d, d, 2, n_pairs, Q)
     np.multiply(w[:, None], w[None], out=squares)
@@ -257,7 +301,8 @@ def _fuse_product(moved, log_weights, basis, weights, return_cov):
         )
     lw = log_weights.reshape((K,) + (1,) * (bs.ndim - 2))
     if static:
-        return _static_moments(L, x, bs, lw, basis, return_cov)
+        cov_k = G.ldl_inv_soa(L) if return_cov else None
+        return _static_moments(_log_coefficients(bs, lw), x, cov_k, basis, return_cov)
     # One Gaussian per component and step: element-wise, in place where possible.
     schur, mu = bs
     mu /= schur  # the time mean of every component (from t0), (K, Q, T)

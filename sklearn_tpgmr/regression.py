@@ -18,10 +18,11 @@ from sklearn.exceptions import NotFittedError
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
+from . import _few_queries
 from ._base import TrajectoryRegressorMixin, reproduce_in_chunks
 from ._criteria import TPGMMCriteriaMixin
 from ._docstrings import fill_doc
-from ._fusion import FUSIONS, checked_inverse, frame_maps, homogeneous_row
+from ._fusion import FUSIONS, checked_inverse, frame_maps, homogeneous_row, inverse_frames
 from ._gamma_search import tune_gamma
 from ._pose_model import pose_kernel, pose_relevance_covariances
 from ._sampling import TrajectorySamplingMixin
@@ -49,6 +50,9 @@ __all__ = ["TPGMR", "AlphaTPGMR"]
 # Doubles that the temporary arrays of one chunk of queries touch (1 MB: cache-sized, where the
 # element-wise passes of the reproduction run fastest); see TPGMR._chunk_size.
 _CHUNK_DOUBLES = 2**17
+# Up to this many queries with static frames and weights, fusion="product" takes the few-query
+# path (_few_queries), whose cost grows faster with the queries but starts lower.
+_FEW_QUERIES = 4
 
 
 @fill_doc
@@ -267,6 +271,11 @@ class TPGMR(
         kernel = self._kernel()
         state = self._reproduction_state(times)
         Q = frames.shape[0]
+        if self._few_queries(frames, weights):
+            B, c = inverse_frames(frames) if inverse is None else inverse
+            out = _few_queries.reproduce(state, B, c, weights, return_cov)
+            if out is not None:
+                return out
         step = Q if Q == 1 else self._chunk_size(frames, times, weights)
         if Q <= step:
             moved = kernel.move(state, *frame_maps(frames, inverse))
@@ -282,6 +291,16 @@ class TPGMR(
         cov_dim = d if self.orientation is None else d - 1  # a pose model's tangent space
         return reproduce_in_chunks(
             run, Q, step, self.n_jobs, (times.shape[0], d), return_cov, cov_dim
+        )
+
+    def _few_queries(self, frames, weights):
+        """Whether the few-query path reproduces these validated frames and weights."""
+        return (
+            frames.shape[0] <= _FEW_QUERIES
+            and frames.ndim == 4
+            and (weights is None or weights.shape[0] == 1)
+            and self.fusion == "product"
+            and self.orientation is None
         )
 
     def _check_query_frames(self, frames, n_steps):
