@@ -106,3 +106,16 @@ def test_gmr_fusion_with_per_step_weights_is_the_weighted_per_cell_product(model
     assert geodesic_angle(y[..., QUAT], ref_q).max() < 1e-10
     perm = [0, 1, 2, 4, 5, 6, 3]
     assert np.abs(cov - ref_cov[..., perm, :][..., perm]).max() < 1e-10 * np.abs(ref_cov).max()
+
+
+@pytest.mark.parametrize("fusion", ["gmr", "product"])
+def test_chunks_on_two_threads_give_the_serial_predictions(fusion):
+    """``n_jobs=2`` (the benchmark's P3 row) runs the chunks of queries on threads: the same
+    means and covariances as one thread, bit for bit (each chunk is the same computation)."""
+    demos = make_pick(n_demos=6, n_steps=30, random_state=2)
+    queries = make_pick(n_demos=9, n_steps=30, random_state=3).frames
+    model = TPGMR(n_components=3, orientation=3, fusion=fusion, batch_size=2)
+    model.fit(demos.X, demos.frames)
+    y1, cov1 = model.predict(queries, return_cov=True)
+    y2, cov2 = model.set_params(n_jobs=2).predict(queries, return_cov=True)
+    assert np.array_equal(y1, y2) and np.array_equal(cov1, cov2)
