@@ -48,22 +48,39 @@ def manifold_gmr(log_weights, mean_e, mean_q, cov, times, return_cov=True):
     mean_q : ndarray of shape (..., T, 4)
     cov : ndarray of shape (..., T, D - 1, D - 1) or None
     """
-    e = mean_e.shape[-1] - 1
-    # Components first, time last: (K, ..., T) for what varies with time, (K, ..., S) for what
-    # does not (S is 1 or T); the sums over components are sums over the leading axis.
     first = np.moveaxis
-    s_tt = first(cov[..., 0, 0], -1, 0)  # (K, ..., S)
-    g = first(cov[..., 1:, 0], (-1, -2), (0, 1)) / s_tt  # gains (D - 1, K, ..., S)
-    h, dt = _responsibilities(log_weights, first(mean_e[..., 0], -1, 0), s_tt, times)
-    m_e = first(mean_e[..., 1:], (-1, -2), (0, 1))  # (e, K, ..., S)
-    out_e = _weighted_lines(h, dt, m_e, g[:e])  # (..., T, e)
-    points = _great_circles(first(mean_q, (-1, -2), (0, 1)), g[e:], dt)
+    return gmr_soa(
+        log_weights,
+        first(mean_e, (-1, -2), (0, 1)),
+        first(mean_q, (-1, -2), (0, 1)),
+        first(cov, (-2, -1, -3), (0, 1, 2)),
+        times,
+        return_cov,
+    )
+
+
+def gmr_soa(log_weights, me, mq, cov, times, return_cov=True):
+    """:func:`manifold_gmr` on entries-first arrays: means ``(1 + e, K, ..., S)``,
+    ``(4, K, ..., S)`` and covariances ``(D, D, K, ..., S)``; the same outputs.
+
+    Components first, time last: ``(K, ..., T)`` for what varies with time, ``(K, ..., S)`` for
+    what does not (``S`` is 1 or ``T``); the sums over components are sums over the leading
+    axis. The mean needs only the covariances' time column.
+    """
+    e = me.shape[0] - 1
+    s_tt = cov[0, 0]  # (K, ..., S)
+    g = cov[1:, 0] / s_tt  # gains (D - 1, K, ..., S)
+    h, dt = _responsibilities(log_weights, me[0], s_tt, times)
+    out_e = _weighted_lines(h, dt, me[1:], g[:e])  # (..., T, e)
+    points = _great_circles(mq, g[e:], dt)
+    first = np.moveaxis
     out_q = first(S.frechet_mean(points, h), 0, -1)
     if not return_cov:
         return out_e, out_q, None
-    gain = cov[..., 1:, 0] / cov[..., :1, 0]  # (..., S, K, D - 1)
+    cov = first(cov, (0, 1, 2), (-2, -1, -3))  # (..., S, K, D, D)
+    gain = first(g, (0, 1), (-1, -2))  # (..., S, K, D - 1)
     h, point_q = first(h, 0, -1), first(points, (0, 1), (-1, -2))  # (..., T, K), (..., T, K, 4)
-    point_e = mean_e[..., 1:] + gain[..., :e] * first(dt, 0, -1)[..., None]
+    point_e = first(me[1:], (0, 1), (-1, -2)) + gain[..., :e] * first(dt, 0, -1)[..., None]
     within = cov[..., 1:, 1:] - gain[..., :, None] * cov[..., 0, 1:][..., None, :]
     within = _rotate_block(within, transport_matrix(point_q, out_q[..., None, :]))
     dev = np.concatenate([point_e - out_e[..., None, :], log_map(out_q[..., None, :], point_q)], -1)

@@ -187,9 +187,22 @@ def _newton_step(mu, q, w):
     s = np.sqrt(s2)
     w_abs = np.abs(rw)
     half = np.arctan2(s, w_abs)
-    grad = np.einsum("kn,ikn->in", w * np.copysign(2.0 * half / np.maximum(s, 1e-300), rw), v)
-    a = np.maximum((half + 1e-300) * w_abs / (s + 1e-300), 0.1)  # 1 at s = 0
-    H = np.einsum("kn,ikn,jkn->ijn", w * (1.0 - a) / (s2 + 1e-300), v, v)
+    f = np.maximum(s, 1e-300)  # w · 2 half / s · sign(r_w): the log map's factor, weighted
+    np.divide(half, f, out=f)
+    f *= 2.0
+    np.copysign(f, rw, out=f)
+    f *= w
+    grad = np.einsum("kn,ikn->in", f, v)
+    a = half + 1e-300  # (half + tiny) |r_w| / (s + tiny): 1 at s = 0
+    a *= w_abs
+    s += 1e-300
+    a /= s
+    np.maximum(a, 0.1, out=a)
+    c = np.subtract(1.0, a, out=s)  # w (1 - a) / s²
+    c *= w
+    s2 += 1e-300
+    c /= s2
+    H = np.einsum("kn,ikn,jkn->ijn", c, v, v)
     diag = np.einsum("kn,kn->n", w, a)
     step = solve_sym3([[H[0, 0]], [H[1, 0], H[1, 1]], [H[2, 0], H[2, 1], H[2, 2]]], diag, grad)
     return quat_multiply(mu, exp_quat(step)), step

@@ -231,7 +231,6 @@ def pose_log_likelihood(estimator, X, frames):
     density at each product's mean. Returns ``(total, n_points)``."""
     from ._gaussian import log_pdf
     from ._pose_em import pose_frames
-    from ._pose_fusion import manifold_product
     from .frames import split
 
     layout = layout_of(estimator)
@@ -241,7 +240,9 @@ def pose_log_likelihood(estimator, X, frames):
     frames = frames[:, None] if frames.ndim == 4 else frames
     frames_e, q_frames = pose_frames(frames, layout)
     A, b = split(frames_e)
-    mu_e, mu_q, cov = manifold_product(*kernel.move(state, A, b, q_frames))  # (n, S, K, ...)
+    mu_e, mu_q, cov = kernel.products(kernel.move(state, A, b, q_frames), None)
+    mu_e, mu_q = (np.moveaxis(x, (0, 1), (-1, -2)) for x in (mu_e, mu_q))  # (n, S, K, .)
+    cov = np.moveaxis(cov, (0, 1, 2), (-2, -1, -3))
     e, q = layout.split_state(X)
     n, T = X.shape[:2]
     t = np.broadcast_to(estimator.times_[None, :, None], (n, T, 1))

@@ -4,9 +4,8 @@ multiplied over frames on the manifold, then GMR on time (private)."""
 import numpy as np
 
 from . import _gaussian as G
-from ._manifold_gmr import manifold_gmr
-from ._pose_fusion import _move_precision, manifold_product
-from .manifold import quat_multiply
+from ._manifold_gmr import gmr_soa
+from ._pose_fusion import _left_matrix, product_soa
 
 # Elements per entry array of the GMR on the manifold (cache-sized; see PoseProductFusion.fuse).
 GMR_ELEMENTS = 2**15
@@ -30,35 +29,65 @@ class PoseProductFusion:
         return {**state, "times": times}
 
     def move(self, state, A, b, qA, B=None):
-        """Components moved by frames ``A, b, q_A`` ``(Q, S, P, ...)`` (``B = A⁻¹`` when known):
-        ``(Q, S, K, P, ...)``."""
-        A, b, qA = (x[:, :, None] for x in (A, b, qA))  # (Q, S, 1, P, ...)
-        B = None if B is None else B[:, :, None]
-        mean_e = state["means_e"]  # (K, P, 1 + e)
-        spatial = np.einsum("...ij,...j->...i", A, mean_e[..., 1:]) + b  # (Q, S, K, P, e)
-        t = np.broadcast_to(mean_e[..., :1], spatial.shape[:-1] + (1,))
-        moved_e = np.concatenate([t, spatial], axis=-1)
-        moved_q = quat_multiply(qA, state["means_q"])
-        return moved_e, moved_q, _move_precision(state["precisions"], A, True, B)
+        """Components moved by frames ``A, b, q_A`` ``(Q, S, P, ...)`` (``B = A⁻¹`` when known),
+        entries first for :func:`~sklearn_tpgmr._manifold_product.product_soa`: means
+        ``(a, P, K, Q, S)``, ``(4, P, K, Q, S)`` and precision blocks ``(a, a, P, K, Q, S)``,
+        ``(a, 3, P, K, Q, S)``, ``(3, 3, P, K, 1, 1)`` (``a = 1 + e``).
+
+        With ``M = diag(1, B)`` on ``[t, e]``, the precision ``diag(M, I3)ᵀ Λ diag(M, I3)``
+        (body-frame tangents: the rotation block is unchanged): two contractions over every
+        component and frame at once, as are the means ``[t, A m + b]`` and ``q_A ⊗ μ``.
+        """
+        means_e, means_q, prec = state["means_e"], state["means_q"], state["precisions"]
+        a = means_e.shape[-1]
+        Q, S, P = A.shape[:3]
+        K = means_e.shape[0]
+        B = np.linalg.inv(A) if B is None else B
+        M = np.zeros((Q, S, P, a, a))
+        M[..., 0, 0] = 1.0
+        M[..., 1:, 1:] = B
+        X = np.einsum("qspji,kpjl->ilpkqs", M, prec[..., :a, :])  # Mᵀ Λ_e·, (a, D, P, K, Q, S)
+        L_ee = np.einsum("ilpkqs,qsplm->impkqs", X[:, :a], M)
+        me = np.empty((a, P, K, Q, S))
+        me[0] = np.moveaxis(means_e[..., 0], 0, 1)[..., None, None]
+        me[1:] = np.einsum("qspij,kpj->ipkqs", A, means_e[..., 1:])
+        me[1:] += b.transpose(3, 2, 0, 1)[:, :, None]
+        mq = np.einsum("qspij,kpj->ipkqs", _left_matrix(qA), means_q)
+        L_oo = prec[..., a:, a:].transpose(2, 3, 1, 0)[..., None, None]
+        return me, mq, L_ee, X[:, a:], np.broadcast_to(L_oo, (3, 3, P, K, 1, 1))
+
+    def products(self, moved, weights):
+        """The weighted products over frames of the moved components, entries first: means
+        ``(a, K, Q, S')``, ``(4, K, Q, S')`` and covariances ``(D, D, K, Q, S')`` (``S'`` the
+        frames' or the weights' steps)."""
+        me, mq, L_ee, L_eo, L_oo = moved
+        if weights is not None:
+            w = np.moveaxis(weights, 0, 1)[:, None, None]  # (P, 1, 1, S_w)
+            L_ee, L_eo, L_oo = L_ee * w, L_eo * w, L_oo * w
+            batch = np.broadcast_shapes(me.shape[2:], L_ee.shape[3:])
+            me = np.broadcast_to(me, me.shape[:2] + batch)
+            mq = np.broadcast_to(mq, mq.shape[:2] + batch)
+        return product_soa(me, mq, L_ee, L_eo, L_oo)
 
     def fuse(self, state, moved, weights, return_cov):
         """Canonical means ``(Q, T, e)``, ``(Q, T, 4)`` and covariances of the reproduction."""
-        moved_e, moved_q, prec = moved
-        w = None if weights is None else weights[None, :, None, :]  # (1, S_w, 1, P)
-        mu_e, mu_q, cov = manifold_product(moved_e, moved_q, prec, w)  # (Q, S, K, ...)
+        mu_e, mu_q, cov = self.products(moved, weights)  # (., K, Q, S)
         # The products are few (K per query and frame step): one call for the whole chunk. GMR
         # then runs on sub-chunks of queries whose (K, queries x steps) arrays stay cache-sized.
         times, log_weights = state["times"], state["log_weights"]
-        Q, T = mu_e.shape[0], times.shape[0]
-        step = max(1, GMR_ELEMENTS // (mu_e.shape[-2] * T))
-        if Q <= step:
-            return manifold_gmr(log_weights, mu_e, mu_q, cov, times, return_cov)
-        out_e, out_q = np.empty((Q, T, mu_e.shape[-1] - 1)), np.empty((Q, T, 4))
-        out_cov = np.empty((Q, T) + (cov.shape[-1] - 1,) * 2) if return_cov else None
+        K, Q, T = mu_e.shape[1], mu_e.shape[2], times.shape[0]
+        step = max(1, GMR_ELEMENTS // (K * T))
+        out_e, out_q = np.empty((Q, T, mu_e.shape[0] - 1)), np.empty((Q, T, 4))
+        out_cov = np.empty((Q, T) + (cov.shape[0] - 1,) * 2) if return_cov else None
         for i in range(0, Q, step):
             part = slice(i, i + step)
-            e, q, c = manifold_gmr(
-                log_weights, mu_e[part], mu_q[part], cov[part], times, return_cov
+            e, q, c = gmr_soa(
+                log_weights,
+                mu_e[:, :, part],
+                mu_q[:, :, part],
+                cov[:, :, :, part],
+                times,
+                return_cov,
             )
             out_e[part], out_q[part] = e, q
             if return_cov:
