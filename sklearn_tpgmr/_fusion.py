@@ -144,12 +144,15 @@ def _product_parameters(precisions, means, t0):
     """``G = [Λ | η]`` over ``[x, t - t0]`` of every component in every frame, row by row:
     ``(P, D * K, D+1)``, row ``i * K + k`` the row ``i`` of component ``k``'s block."""
     K, P, D = means.shape
-    order = np.r_[1:D, 0]  # [x, t]: time last
+    order = np.arange(1, D + 1) % D  # [x, t]: time last
     prec = precisions[:, :, order[:, None], order]
-    centred = means[:, :, order] - np.r_[np.zeros(D - 1), t0]
+    centred = means[:, :, order]
+    centred[..., -1] -= t0
     eta = np.einsum("kpij,kpj->kpi", prec, centred)
-    blocks = np.concatenate([prec, eta[..., None]], axis=-1)  # (K, P, D, D+1)
-    return np.ascontiguousarray(blocks.transpose(1, 2, 0, 3)).reshape(P, D * K, D + 1)
+    blocks = np.empty((P, D, K, D + 1))  # written in place: (P, D, K, D+1), rows i * K + k
+    blocks[..., :D] = prec.transpose(1, 2, 0, 3)
+    blocks[..., D] = eta.transpose(1, 2, 0)
+    return blocks.reshape(P, D * K, D + 1)
 
 
 def _homogeneous(B, c):

@@ -29,8 +29,7 @@ def cholesky(S, name="covariance"):
 def inv_spd(S, name="covariance"):
     """Inverse of symmetric positive-definite matrices through their Cholesky factors."""
     L = cholesky(S, name)
-    eye = np.broadcast_to(np.eye(S.shape[-1]), S.shape)
-    L_inv = np.linalg.solve(L, eye)
+    L_inv = np.linalg.inv(L)  # LAPACK's gesv with B = I, as np.linalg.solve(L, I), without I
     return np.swapaxes(L_inv, -1, -2) @ L_inv
 
 
