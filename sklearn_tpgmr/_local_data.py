@@ -4,6 +4,8 @@ Also the per-dimension scale of the regulariser those data imply, and the estima
 parameter resolved into stamps; shared by TP-GMM, its regressors and the pose model.
 """
 
+import functools
+
 import numpy as np
 
 from ._validation import check_times
@@ -88,9 +90,17 @@ def regularization_scale(data, reg_covar_scale="absolute"):
     return np.column_stack([np.full(P, variance[0, 0]), np.repeat(spatial[:, None], D - 1, 1)])
 
 
+@functools.lru_cache(maxsize=32)
+def _default_times(n_steps):
+    """``np.linspace(0, 1, n_steps)``, once per number of steps (read-only)."""
+    times = np.linspace(0.0, 1.0, n_steps)
+    times.flags.writeable = False
+    return times
+
+
 def resolve_times(times, n_steps):
     """The estimator's ``times`` parameter as validated stamps (``None``: ``linspace(0, 1)``)."""
     if times is None:
-        return np.linspace(0.0, 1.0, n_steps)
+        return _default_times(n_steps).copy()  # a copy: every fitted times_ its own
     # A copy, so that the fitted times_ never aliases the user's parameter.
     return check_times(times, n_steps).copy()

@@ -94,6 +94,14 @@ def _refuse_text(array, name):
 
 
 def _check_finite(array, name):
+    # Two reductions answer the usual case (NaN propagates through both, inf exceeds the bound);
+    # the checks below find what is wrong, in their order.
+    if (
+        array.size
+        and -MAX_ABS_VALUE <= np.minimum.reduce(array, axis=None)
+        and (np.maximum.reduce(array, axis=None) <= MAX_ABS_VALUE)
+    ):
+        return
     if not np.all(np.isfinite(array)):
         bad = np.argwhere(~np.isfinite(array))[0]
         raise ValueError(

@@ -105,7 +105,7 @@ def time_bins(t, n_components):
     edges[-1] = hi
     labels = np.searchsorted(edges, t, side="right") - 1  # the last stamp falls in bin K: no bin
     counts = np.bincount(labels, minlength=n_components + 1)[:n_components]
-    if np.any(counts < 2):
+    if (counts < 2).any():
         raise ValueError(
             f"init_params='time' needs at least 2 points in each of the n_components="
             f"{n_components} time bins; found bin counts {counts.tolist()}. Use fewer components "

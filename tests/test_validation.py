@@ -302,3 +302,32 @@ def test_frame_unit_warning_follows_the_written_out_rule(seed):
         warn_frame_units(X, frames)
     warned = any("frame origins look" in str(w.message) for w in caught)
     assert warned == _unit_warning_written_out(X, frames), seed
+
+
+@pytest.mark.parametrize(
+    "value, error",
+    [
+        (0.0, None),
+        (1e100, None),  # the bound itself passes
+        (-1e100, None),
+        (np.nextafter(1e100, np.inf), "too large for float64"),
+        (-1e101, "too large for float64"),
+        (np.nan, "must be finite"),
+        (np.inf, "must be finite"),
+        (-np.inf, "must be finite"),
+    ],
+)
+def test_finite_check_verdicts_and_messages(value, error):
+    # The two-reduction fast path gives the written-out verdict: an error when some value is
+    # not finite (named first) or beyond MAX_ABS_VALUE in magnitude.
+    from sklearn_tpgmr._validation import MAX_ABS_VALUE, _check_finite
+
+    X = np.arange(24.0).reshape(2, 3, 4)
+    X[1, 2, 3] = value
+    if error is None:
+        assert not (~np.isfinite(X)).any() and np.abs(X).max() <= MAX_ABS_VALUE
+        _check_finite(X, "X")
+    else:
+        with pytest.raises(ValueError, match=error):
+            _check_finite(X, "X")
+    _check_finite(np.empty((0, 3)), "X")  # nothing to check
