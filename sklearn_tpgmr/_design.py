@@ -190,16 +190,28 @@ class QuadraticDesign:
         NumPy's Cholesky reports a failure through that flag (and otherwise warns).
         """
         counts, extended = self.extended(sums, reg)
-        work = self._workspaces[sums.shape[0]]
+        return (counts, *self._factorize(self._workspaces[sums.shape[0]]))
+
+    def factorize(self, A):
+        """:meth:`maximize`'s factorisation of augmented matrices ``A`` ``(K, P, D + 1, D + 1)``
+        (EM's initial ones): the extended matrices, in the design's buffer, their factors and
+        the diagonals, or None for those three (same conditions)."""
+        work = self._workspace(A.shape[0])
+        E = A.shape[-1]
+        work.extended[..., :E, :E] = A  # the other blocks hold their constants
+        return self._factorize(work)
+
+    @staticmethod
+    def _factorize(work):
         try:
             if _cholesky_lo is None:
-                work.factor[...] = np.linalg.cholesky(extended)
+                work.factor[...] = np.linalg.cholesky(work.extended)
             else:
-                _cholesky_lo(extended, signature="d->d", out=work.factor)
+                _cholesky_lo(work.extended, signature="d->d", out=work.factor)
         except (FloatingPointError, np.linalg.LinAlgError):
-            return counts, extended, None, None, None
+            return work.extended, None, None, None
         diag = work.augmented_diagonal - work.centred * work.centred
-        return counts, extended, work.factors, work.root, diag
+        return work.extended, work.factors, work.root, diag
 
     def _workspace(self, K):
         """EM's buffers for ``K`` components (:class:`_Workspace`), made at the first use."""
@@ -214,7 +226,7 @@ class QuadraticDesign:
         so on the diagonal of the augmented matrices' lower block."""
         P, D = self.shape
         reg = np.zeros(self.n_columns + 3)
-        reg[self._layout["diagonal"]] = np.broadcast_to(np.asarray(reg_covar, dtype=float), (P, D))
+        reg[self._layout["diagonal"]] = reg_covar  # a float or (P, D), broadcast to (P, D)
         return reg
 
     def parameters(self, A):
@@ -345,7 +357,10 @@ class _Workspace:
         self.scaled = np.empty((K, C + 3))
         self.scaled[:, C:] = (0.0, 1.0, _EXTENDED_DIAGONAL)
         self.head = self.scaled[:, :C]
-        self.extended = np.empty((K, P, 2 * E, 2 * E))
+        self.extended = np.zeros((K, P, 2 * E, 2 * E))  # the constant blocks, as extend()'s
+        eye = np.eye(E)
+        self.extended[..., E:, :E] = self.extended[..., :E, E:] = eye
+        self.extended[..., E:, E:] = _EXTENDED_DIAGONAL * eye
         self.factor = np.empty_like(self.extended)
         self.log_prob = None if design._phi is None else np.empty((K, design.n_points))
         self.factors = self.factor[..., :E, :E], self.factor[..., E:, :E]

@@ -159,6 +159,15 @@ def _clearly_healthy(weights, N, root, diag):
     return float(np.minimum.reduce(weights)) * N >= _MIN_COUNT and _clearly_regular(root, diag)
 
 
+def _checked(design, weights, N, extended, factor, root, diag):
+    """EM's parameters after :meth:`QuadraticDesign.maximize` or ``factorize``: with the factors
+    and half the summed log-determinants when :func:`_repair`'s fast verdict clears, else with
+    None for both (then :func:`_repair` decides)."""
+    if factor is not None and _clearly_healthy(weights, N, root, diag):
+        return weights, extended, factor, _half_log_det(root)
+    return weights, extended, None, None
+
+
 def _half_log_det(root):
     """Half the log-determinants summed over frames ``(K,)`` from Cholesky diagonals
     ``(K, P, D)`` (the E-step's term, without a doubling and halving)."""
@@ -304,10 +313,8 @@ def fit_tpgmm(
         reseeds = []  # (iteration, number of components re-seeded after its M-step); 0 = init
         spent = np.zeros(n_components, dtype=bool)
         # EM holds each component's augmented second-moment matrices (QuadraticDesign) and
-        # carries their Cholesky factors from the degeneracy check of _repair to the next
-        # E-step: one factorisation per iteration.
-        augmented = design.augment(means, covariances)
-        params = _repair(design, data, weights, augmented, 0, reseeds, spent)
+        # carries their Cholesky factors from the degeneracy check to the next E-step: one
+        # factorisation per iteration, in the M-step (and one of the initial matrices).
         reg = design.regularizer(reg_covar)
 
         def e_step(params):
@@ -317,11 +324,8 @@ def fit_tpgmm(
         def m_step(sums):
             # The M-step with its factorisation and _repair's fast verdict, in the design's
             # buffers: when it clears, repair has nothing to do.
-            counts, extended, factor, root, diag = design.maximize(sums, reg)
-            weights = counts / N
-            if factor is not None and _clearly_healthy(weights, N, root, diag):
-                return weights, extended, factor, _half_log_det(root)
-            return weights, extended, None, None
+            counts, *factorized = design.maximize(sums, reg)
+            return _checked(design, counts / N, N, *factorized)
 
         def repair(params, n_iter):
             if params[3] is not None:  # the M-step's verdict: nothing degenerate
@@ -330,8 +334,13 @@ def fit_tpgmm(
             params = _repair(design, data, *params[:2], n_iter, reseeds, spent)
             return params, len(reseeds) > count
 
-        # NumPy's Cholesky (QuadraticDesign.maximize) tells a failure by the invalid flag.
+        # NumPy's Cholesky (QuadraticDesign.maximize, factorize) tells a failure by the flag.
         with np.errstate(invalid="raise"):
+            params = _checked(
+                design, weights, N, *design.factorize(design.augment(means, covariances))
+            )
+            if params[3] is None:
+                params = _repair(design, data, *params[:2], 0, reseeds, spent)
             (weights, augmented, *_), diagnostics = run_em(
                 params,
                 e_step,

@@ -304,3 +304,34 @@ def test_maximize_tells_a_failed_factorisation(public, monkeypatch):
     assert factor is None and root is None and diag is None
     with pytest.raises(np.linalg.LinAlgError):
         design.factor(extended)
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_factorize_of_given_matrices_is_numpys_factor_of_their_extension(shape):
+    # EM's initial matrices go through the M-step's buffers; before and after an M-step has
+    # used them, the factors are NumPy's of [[A, I], [I, c I]] written out.
+    data, _, means, covariances = _problem(shape, seed=13)
+    K, E = shape[3], shape[2] + 1
+    design = QuadraticDesign(data)
+    A = design.augment(means, covariances)
+    eye = np.eye(E)
+    extension = np.block(
+        [
+            [A, np.broadcast_to(eye, A.shape)],
+            [
+                np.broadcast_to(eye, A.shape),
+                np.broadcast_to(design_module._EXTENDED_DIAGONAL * eye, A.shape),
+            ],
+        ]
+    )
+    want = np.linalg.cholesky(extension)
+    resp = np.random.default_rng(14).dirichlet(np.ones(K), size=shape[0]).T
+    for _ in range(2):
+        with np.errstate(invalid="raise"):
+            extended, (L, inverse_t), root, diag = design.factorize(A)
+        assert np.array_equal(extended, extension)
+        assert_allclose(L, want[..., :E, :E], rtol=1e-13, atol=0)
+        assert_allclose(inverse_t, want[..., E:, :E], rtol=1e-13, atol=0)
+        assert_allclose(diag, covariances.diagonal(0, -2, -1), rtol=1e-12)
+        with np.errstate(invalid="raise"):  # an M-step on the same buffers in between
+            design.maximize(design.sums(resp), design.regularizer(1.0))
