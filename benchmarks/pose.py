@@ -9,8 +9,8 @@ rotations), 5 components.
   (the same EM on half the frames: a lower bound of what a per-step TP-GMM would take).
 - ``P2``: ``predict`` of 1 query, both fusion orders (target 1 ms on 2 cores). The reference is
   the per-step GMR of ``reference_pose.py`` for one frame.
-- ``P3``: ``predict`` of 10,000 queries (target 2 s on 2 cores); peak memory of 1,000; for
-  ``fusion="gmr"`` also with ``n_jobs=2`` (the chunks of queries on two threads).
+- ``P3``: ``predict`` of 10,000 queries (target 2 s on 2 cores); peak memory of 1,000; also
+  with ``n_jobs=2`` (the chunks of queries on two threads).
 """
 
 from sklearn_tpgmr import TPGMR
@@ -96,20 +96,20 @@ def pose_cases(cfg, row, timed, peak_mb):
                 data="make_pick",
             )
         )
-        if fusion == "gmr":  # both cores: query chunks on two threads (NumPy frees the GIL)
-            model.set_params(n_jobs=2)
-            two = timed(lambda m=model: m.predict(queries), max(1, cfg["repeats"] // 7), warmup=0)
-            out.append(
-                row(
-                    "P3",
-                    f"predict 10,000 queries, pose TPGMR {fusion}, n_jobs=2",
-                    two,
-                    None,
-                    [t * 10_000 for t in ref_1],
-                    ref_note="per-step GMR x 10,000",
-                    data="make_pick",
-                )
+        # Both cores: query chunks on two threads (NumPy frees the GIL), both fusion orders.
+        model.set_params(n_jobs=2)
+        two = timed(lambda m=model: m.predict(queries), max(1, cfg["repeats"] // 7), warmup=0)
+        out.append(
+            row(
+                "P3",
+                f"predict 10,000 queries, pose TPGMR {fusion}, n_jobs=2",
+                two,
+                None,
+                [t * 10_000 for t in ref_1],
+                ref_note="per-step GMR x 10,000",
+                data="make_pick",
             )
+        )
     for r in out:
         target = TARGETS.get(r["case"])
         if target is not None:

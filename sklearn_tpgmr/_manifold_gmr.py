@@ -122,8 +122,13 @@ def _great_circles(mu, g, dt):
     norm = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])  # (K, ..., S)
     axis = np.concatenate([g / np.maximum(norm, 1e-300), np.zeros((1,) + norm.shape)])
     nu = S.quat_multiply(mu, axis)
-    tau = np.tan(0.25 * norm * dt)
-    inv = 2.0 / (1.0 + tau * tau)
-    points = mu * (inv - 1.0)
-    points += nu * (inv * tau)
+    tau = np.multiply(0.25 * norm, dt)
+    np.tan(tau, out=tau)
+    cos = np.multiply(tau, tau)  # 2 / (1 + τ²) - 1 and 2 τ / (1 + τ²), in place
+    cos += 1.0
+    np.divide(2.0, cos, out=cos)
+    sin = np.multiply(tau, cos, out=tau)
+    cos -= 1.0
+    points = mu * cos
+    points += nu * sin
     return points
