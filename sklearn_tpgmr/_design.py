@@ -14,7 +14,10 @@ Between the two, EM holds each component in each frame as its augmented second-m
 that of ``Σ`` in its lower block, and ``A^{-1} = [[1 + μᵀΛμ, -μᵀΛ], [-Λμ, Λ]]`` holds every
 coefficient of the log-density. One factorisation per iteration gives both the factor and its
 inverse: the Cholesky factor of ``[[A, I], [I, c I]]`` holds ``L^{-T}`` below ``L``
-(:meth:`QuadraticDesign.factor`).
+(:meth:`QuadraticDesign.factor`). EM's M-step gathers those extended matrices straight from the
+scaled sums and factorises them in buffers the design keeps per number of components
+(:meth:`QuadraticDesign.maximize`): an iteration is a few dozen small NumPy calls, and their
+number, not the arithmetic, is its cost on small data.
 
 The coordinates are centred on the data's mean (per frame and dimension) before their products
 are taken: the second moments about that point then lose only the digits of the components' own
@@ -357,10 +360,7 @@ class _Workspace:
         self.scaled = np.empty((K, C + 3))
         self.scaled[:, C:] = (0.0, 1.0, _EXTENDED_DIAGONAL)
         self.head = self.scaled[:, :C]
-        self.extended = np.zeros((K, P, 2 * E, 2 * E))  # the constant blocks, as extend()'s
-        eye = np.eye(E)
-        self.extended[..., E:, :E] = self.extended[..., :E, E:] = eye
-        self.extended[..., E:, E:] = _EXTENDED_DIAGONAL * eye
+        self.extended = design.extend(np.zeros((K, P, E, E)))  # the constant blocks in place
         self.factor = np.empty_like(self.extended)
         self.log_prob = None if design._phi is None else np.empty((K, design.n_points))
         self.factors = self.factor[..., :E, :E], self.factor[..., E:, :E]
