@@ -149,10 +149,11 @@ def three_frames():
     return model, np.concatenate([queries, third(4)[:, None]], axis=1)
 
 
-def _reference_predict(model, frames):
+def _reference_predict(model, frames, step_weights=None, times=None):
     """The product order written out per cell: each local component moved by each frame with
     scipy's rotations (body-frame tangents: the rotation block unchanged), the per-cell product
-    over frames of reference_pose.py, then its per-step GMR; outputs over [p, h], q, [p, h, ω]."""
+    over frames of reference_pose.py (weighted by ``step_weights`` ``(P,)``), then its per-step GMR
+    at ``times_[times]``; outputs over [p, h], q, [p, h, ω]."""
     K, P = model.means_.shape[:2]
     eu = [0, 1, 2, 3, 8]  # [t, p, h] of the user-layout means [t, p, q, h]
     perm = [0, 1, 2, 3, 7, 4, 5, 6]  # covariances [t, p, ω, h] -> [t, p, h, ω]
@@ -170,9 +171,10 @@ def _reference_predict(model, frames):
                 means_e[k, p] = np.r_[mean[0], A @ mean[eu[1:]] + b]
                 quats[k, p] = (rot * Rotation.from_quat(mean[4:8])).as_quat()
                 precs[k, p] = np.linalg.inv(M @ cov[k, p] @ M.T)
-        mu_e, mu_q, mu_cov = pose_product(means_e, quats, precs)
+        w = None if step_weights is None else np.broadcast_to(step_weights, (K, P))
+        mu_e, mu_q, mu_cov = pose_product(means_e, quats, precs, w)
         gmm = {"weights": model.weights_, "means": mu_e, "quats": mu_q, "covariances": mu_cov}
-        outputs.append(pose_gmr(gmm, model.times_))
+        outputs.append(pose_gmr(gmm, model.times_ if times is None else model.times_[times]))
     return outputs
 
 
@@ -188,3 +190,21 @@ def test_product_order_with_three_rotated_frames_is_the_per_cell_reference(three
     # Unit quaternions, their sign continuous over time.
     assert np.abs(np.linalg.norm(y[..., QUAT], axis=-1) - 1.0).max() < 1e-12
     assert np.all(np.sum(y[:, 1:, QUAT] * y[:, :-1, QUAT], axis=-1) > 0)
+
+
+def test_product_order_with_per_step_frame_weights_is_the_per_step_reference(three_frames):
+    """Frame weights varying over time (what AlphaTPGMR supplies): at every step the components
+    multiplied with that step's weights (scaled to sum to P), then that step's GMR, per cell."""
+    model, queries = three_frames
+    T = model.times_.shape[0]
+    rng = np.random.default_rng(9)
+    weights = rng.uniform(0.05, 1.0, size=(3, T))
+    y, cov = model.predict(queries[:1], frame_weights=weights, return_cov=True)
+    scaled = 3 * weights / weights.sum(axis=0)
+    out = [0, 1, 2, 6, 3, 4, 5]  # [p, ω, h] -> [p, h, ω]
+    for t in range(0, T, 7):
+        moved = _reference_predict(model, queries[:1], step_weights=scaled[:, t], times=[t])
+        ref_e, ref_q, ref_cov = moved[0]
+        assert np.abs(y[0, t, POS + HAND] - ref_e[0]).max() < 1e-9
+        assert geodesic_angle(y[0, t, QUAT], ref_q[0]) < 1e-9
+        assert np.abs(cov[0, t][out][:, out] - ref_cov[0]).max() < 1e-9 * np.abs(ref_cov).max()
