@@ -18,6 +18,7 @@ import functools
 
 import numpy as np
 
+from . import _gaussian as G
 from ._fusion import _homogeneous, _log_coefficients, _static_moments
 
 __all__ = ["reproduce"]
@@ -81,10 +82,7 @@ def _conditioning(fused):
     M[...] = _extension(D)
     M[..., :D1, :D] = fused
     M[..., :D, D] = fused[..., D, :]
-    try:
-        return np.linalg.cholesky(M)
-    except np.linalg.LinAlgError:
-        return None
+    return G.cholesky_or_none(M)
 
 
 def _gmr_terms(L, log_weights):

@@ -238,7 +238,7 @@ def _static_moments(coef, x, cov_k, basis, return_cov):
     squares = blocks[:, :, K : K + 2 * n_pairs].reshape(d, d, 2, n_pairs, Q)
     np.multiply(w[:, None], w[None], out=squares)
     cross = w[:, None, 0] * w[None, :, 1]
-    np.add(cross, np.swapaxes(cross, 0, 1), out=blocks[:, :, K + 2 * n_pairs :])
+    np.add(cross, cross.transpose(1, 0, 2, 3), out=blocks[:, :, K + 2 * n_pairs :])
     blocks = blocks.reshape(d * d, -1, Q).transpose(2, 1, 0)
     cov = np.matmul(powers[K:].transpose(1, 2, 0), blocks)
     return mean, cov.reshape(Q, T, d, d)
@@ -352,12 +352,12 @@ def _fuse_gmr(moved, weights, return_cov):
         fused = (C.reshape(Q * E, P * E) @ table.reshape(P * E, T)).reshape(Q, E, T)
     else:
         fused = np.einsum("qtepf,pft->qet", C, table)
-    F = np.moveaxis(fused, 1, 0)  # (E, Q, T)
+    F = fused.transpose(1, 0, 2)  # (E, Q, T)
     L = G.ldl_soa(F[:n].reshape((d, d) + F.shape[1:]), "product precision")
-    mean = np.moveaxis(G.ldl_solve_soa(L, F[n:]), 0, -1)
+    mean = G.ldl_solve_soa(L, F[n:]).transpose(1, 2, 0)
     if not return_cov:
         return mean, None
-    return mean, np.moveaxis(G.ldl_inv_soa(L), (0, 1), (-2, -1))
+    return mean, G.ldl_inv_soa(L).transpose(2, 3, 0, 1)
 
 
 def frame_maps(frames, inverse=None):
@@ -425,7 +425,7 @@ class ProductFusion:
         D = D1 - 1
         # Rows of all components stacked: G R in one product per frame, then H^T (G R).
         right = (state["blocks"] @ R).reshape(Q, S, P, D, -1)  # (..., D, K * (D+1))
-        moved = (np.swapaxes(R[..., :D, :D], -1, -2) @ right).reshape(Q, S, P, D, -1, D1)
+        moved = (R[..., :D, :D].transpose(0, 1, 2, 4, 3) @ right).reshape(Q, S, P, D, -1, D1)
         # Entry by entry, each contiguous over components, queries, steps and frames.
         return np.ascontiguousarray(moved.transpose(3, 5, 4, 0, 1, 2))
 

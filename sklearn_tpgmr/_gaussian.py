@@ -7,6 +7,11 @@ Densities are handled in log space; products are formed by adding (scaled) preci
 
 import numpy as np
 
+try:  # NumPy's batched Cholesky itself, without np.linalg.cholesky's checks and error state
+    from numpy.linalg._umath_linalg import cholesky_lo as _cholesky_lo
+except ImportError:  # pragma: no cover - a NumPy without it: the public function
+    _cholesky_lo = None
+
 _LOG_2PI = np.log(2.0 * np.pi)
 
 
@@ -24,6 +29,19 @@ def cholesky(S, name="covariance"):
             f"a {name} matrix is not symmetric positive definite; increase reg_covar, or check "
             "for duplicated or constant features."
         ) from None
+
+
+def cholesky_or_none(S):
+    """Lower Cholesky factors of symmetric matrices ``(..., n, n)``, or None when one of them is
+    not positive definite (for callers with a fallback that gives the verdict)."""
+    # NumPy's Cholesky reports a failure through the invalid flag (and otherwise warns).
+    with np.errstate(invalid="raise"):
+        try:
+            if _cholesky_lo is None:
+                return np.linalg.cholesky(S)
+            return _cholesky_lo(S, signature="d->d")
+        except (FloatingPointError, np.linalg.LinAlgError):
+            return None
 
 
 def inv_spd(S, name="covariance"):
