@@ -59,38 +59,39 @@ def inverse_frames(frames, det=None):
 
 @functools.cache
 def _planar_forms():
-    """``W`` ``(81, 8)``: the products ``f_i f_j`` of a homogeneous 3 x 3 frame's entries (its last
-    row exactly ``[0, 0, 1]``) to ``[adj(A) (4 entries), adj(A) b, det A, ||A||_F^2]``.
+    """The products ``f_i f_j`` of a homogeneous 3 x 3 frame's entries (its last row exactly
+    ``[0, 0, 1]``) that make ``[adj(A) (4 entries), adj(A) b, det A, ||A||_F^2]``: the indices
+    ``i``, ``j`` and the ``(14, 8)`` matrix of their signs.
 
     Every entry of a 2 x 2 inverse frame is a quadratic form of the frame over its determinant
-    (``f_8 = 1`` makes the linear ones quadratic): one outer product and one matrix product.
+    (``f_8 = 1`` makes the linear ones quadratic): one product of pairs, one matrix product.
     """
-    W = np.zeros((9, 9, 8))
     # f = [a00, a01, b0, a10, a11, b1, 0, 0, 1]
-    for column, terms in enumerate(
-        [
-            [(4, 8, 1)],  # adj(A) = [[a11, -a01], [-a10, a00]]
-            [(1, 8, -1)],
-            [(3, 8, -1)],
-            [(0, 8, 1)],
-            [(4, 2, 1), (1, 5, -1)],  # adj(A) b
-            [(3, 2, -1), (0, 5, 1)],
-            [(0, 4, 1), (1, 3, -1)],  # det A
-            [(0, 0, 1), (1, 1, 1), (3, 3, 1), (4, 4, 1)],  # ||A||_F^2
-        ]
-    ):
-        for i, j, sign in terms:
-            W[i, j, column] = sign
-    W = W.reshape(81, 8)
-    W.flags.writeable = False
-    return W
+    terms = [
+        [(4, 8, 1)],  # adj(A) = [[a11, -a01], [-a10, a00]]
+        [(1, 8, -1)],
+        [(3, 8, -1)],
+        [(0, 8, 1)],
+        [(4, 2, 1), (1, 5, -1)],  # adj(A) b
+        [(3, 2, -1), (0, 5, 1)],
+        [(0, 4, 1), (1, 3, -1)],  # det A
+        [(0, 0, 1), (1, 1, 1), (3, 3, 1), (4, 4, 1)],  # ||A||_F^2
+    ]
+    flat = [(i, j, column, sign) for column, ts in enumerate(terms) for i, j, sign in ts]
+    first, second = (np.array([t[k] for t in flat]) for k in (0, 1))
+    W = np.zeros((len(flat), len(terms)))
+    W[np.arange(len(flat)), [t[2] for t in flat]] = [t[3] for t in flat]
+    for a in (first, second, W):
+        a.flags.writeable = False
+    return first, second, W
 
 
 def _planar_checked_inverse(frames, limit):
     """:func:`checked_inverse` of 3 x 3 frames, from their quadratic forms
     (:func:`_planar_forms`)."""
     f = frames.reshape(-1, 9)
-    forms = (f[:, :, None] * f[:, None, :]).reshape(-1, 81) @ _planar_forms()
+    first, second, W = _planar_forms()
+    forms = (f[:, first] * f[:, second]) @ W
     det, norm2 = forms[:, 6], forms[:, 7]
     # For 2 x 2 matrices ||A^{-1}||_F = ||A||_F / |det A| (a zero or NaN det fails).
     if not (norm2 < limit * np.abs(det)).all():
