@@ -51,7 +51,8 @@ __all__ = ["TPGMR", "AlphaTPGMR"]
 # element-wise passes of the reproduction run fastest); see TPGMR._chunk_size.
 _CHUNK_DOUBLES = 2**17
 # Up to this many queries with static frames and weights, fusion="product" takes the few-query
-# path (_few_queries), whose cost grows faster with the queries but starts lower.
+# path (_few_queries), whose cost grows faster with the queries but starts lower (the general
+# path catches up between 4 and 8 queries on the reaching data).
 _FEW_QUERIES = 4
 
 
