@@ -31,12 +31,8 @@ import functools
 
 import numpy as np
 
+from . import _gaussian as G
 from ._em import normalize_log_prob
-
-try:  # NumPy's batched Cholesky itself, without np.linalg.cholesky's checks and error state
-    from numpy.linalg._umath_linalg import cholesky_lo as _cholesky_lo
-except ImportError:  # pragma: no cover - a NumPy without it: the public function
-    _cholesky_lo = None
 
 __all__ = ["QuadraticDesign"]
 
@@ -207,10 +203,7 @@ class QuadraticDesign:
     @staticmethod
     def _factorize(work):
         try:
-            if _cholesky_lo is None:
-                work.factor[...] = np.linalg.cholesky(work.extended)
-            else:
-                _cholesky_lo(work.extended, signature="d->d", out=work.factor)
+            G.cholesky_lower(work.extended, out=work.factor)
         except (FloatingPointError, np.linalg.LinAlgError):
             return work.extended, None, None, None
         diag = work.augmented_diagonal - work.centred * work.centred

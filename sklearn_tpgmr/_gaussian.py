@@ -31,15 +31,29 @@ def cholesky(S, name="covariance"):
         ) from None
 
 
+def cholesky_lower(S, out=None):
+    """Lower Cholesky factors of symmetric matrices ``(..., n, n)`` by NumPy's batched gufunc,
+    without ``np.linalg.cholesky``'s wrapper (as costly as the factorisation on small matrices).
+
+    The one place that uses NumPy's private gufunc; a NumPy without it gets the public function.
+    Call it under ``np.errstate(invalid="raise")``: a failure then raises FloatingPointError
+    (LinAlgError from the public function) instead of warning and returning NaN.
+    """
+    if _cholesky_lo is None:
+        L = np.linalg.cholesky(S)
+        if out is None:
+            return L
+        out[...] = L
+        return out
+    return _cholesky_lo(S, signature="d->d", out=out)
+
+
 def cholesky_or_none(S):
     """Lower Cholesky factors of symmetric matrices ``(..., n, n)``, or None when one of them is
     not positive definite (for callers with a fallback that gives the verdict)."""
-    # NumPy's Cholesky reports a failure through the invalid flag (and otherwise warns).
     with np.errstate(invalid="raise"):
         try:
-            if _cholesky_lo is None:
-                return np.linalg.cholesky(S)
-            return _cholesky_lo(S, signature="d->d")
+            return cholesky_lower(S)
         except (FloatingPointError, np.linalg.LinAlgError):
             return None
 

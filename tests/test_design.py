@@ -21,6 +21,7 @@ from scipy.stats import multivariate_normal
 
 from sklearn_tpgmr import TPGMM
 from sklearn_tpgmr import _design as design_module
+from sklearn_tpgmr import _gaussian as gaussian_module
 from sklearn_tpgmr._design import QuadraticDesign
 from sklearn_tpgmr.mixture import _coefficients, fit_tpgmm, local_data
 
@@ -267,7 +268,7 @@ def test_maximize_gives_the_factors_and_the_diagonals_of_the_covariances(
     N, P, D, K = shape
     E = D + 1
     if public:  # a NumPy without the private gufunc: the public function, same results
-        monkeypatch.setattr(design_module, "_cholesky_lo", None)
+        monkeypatch.setattr(gaussian_module, "_cholesky_lo", None)
     resp = np.random.default_rng(10).dirichlet(np.ones(K), size=N).T
     reg = 1e-2 * (np.std(data, axis=0) + 1.0) ** 2
     design = QuadraticDesign(data)
@@ -292,7 +293,7 @@ def test_maximize_tells_a_failed_factorisation(public, monkeypatch):
     # diagonals (EM's repair then decides), and no RuntimeWarning.
     data, *_ = _problem((50, 2, 3, 3), seed=11)
     if public:
-        monkeypatch.setattr(design_module, "_cholesky_lo", None)
+        monkeypatch.setattr(gaussian_module, "_cholesky_lo", None)
     resp = np.random.default_rng(12).dirichlet(np.ones(3), size=50).T
     design = QuadraticDesign(data)
     reg = np.zeros((2, 3))
