@@ -3,7 +3,7 @@
 One query's reproduction is bound by the number of NumPy calls, not by its arithmetic: a call on
 a few numbers costs about a microsecond, and a query is a few dozen numbers per component. This
 path computes what :class:`~sklearn_tpgmr._fusion.ProductFusion`'s ``move`` and ``fuse`` do,
-with fewer, larger calls (``TPGMR._reproduce`` takes it when the queries are few):
+with fewer, larger calls (``ReproductionMixin._reproduce`` takes it when the queries are few):
 
 - moving and fusing over frames: an entry of the moved block ``H^T G R`` is bilinear in the
   frame's ``H`` and ``R``, so the weighted sum over frames of every component's moved block is

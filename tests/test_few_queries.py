@@ -16,7 +16,7 @@ import pytest
 from conftest import make_demos, random_frames
 from numpy.testing import assert_allclose
 
-from sklearn_tpgmr import TPGMR, AlphaTPGMR, _few_queries, regression
+from sklearn_tpgmr import TPGMR, AlphaTPGMR, _few_queries, _reproduction
 from sklearn_tpgmr._fusion import checked_inverse, frame_maps
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -41,7 +41,7 @@ def _general(model, frames, times, weights, return_cov):
 
 
 @pytest.mark.parametrize(("d", "P", "K"), [(2, 2, 3), (3, 3, 5), (2, 3, 1), (3, 2, 4)])
-@pytest.mark.parametrize("n_queries", [1, 2, regression._FEW_QUERIES])
+@pytest.mark.parametrize("n_queries", [1, 2, _reproduction._FEW_QUERIES])
 def test_few_queries_match_the_reference_and_the_general_path(d, P, K, n_queries):
     model, ref, times = _fitted(d, P, K)
     rng = np.random.default_rng(10 * d + n_queries)
@@ -78,18 +78,18 @@ def test_predict_takes_the_few_query_path_exactly_when_it_applies(monkeypatch):
 
     monkeypatch.setattr(_few_queries, "reproduce", spy)
     rng = np.random.default_rng(0)
-    few = random_frames(rng, (regression._FEW_QUERIES, 2), 2)
-    many = random_frames(rng, (regression._FEW_QUERIES + 1, 2), 2)
+    few = random_frames(rng, (_reproduction._FEW_QUERIES, 2), 2)
+    many = random_frames(rng, (_reproduction._FEW_QUERIES + 1, 2), 2)
     moving = np.repeat(few[:1, None], times.size, axis=1)
     model.predict(few[:1])
     model.predict(few, frame_weights=[1.0, 3.0])
-    assert calls == [1, regression._FEW_QUERIES]
+    assert calls == [1, _reproduction._FEW_QUERIES]
     model.predict(many)  # too many queries
     model.predict(moving)  # frames that move
     model.predict(few, frame_weights=np.ones((2, times.size)))  # weights per step
     alpha.predict(few[:1])  # α per step
     gmr.predict(few[:1])  # the other fusion order
-    assert calls == [1, regression._FEW_QUERIES]
+    assert calls == [1, _reproduction._FEW_QUERIES]
 
 
 def test_a_failed_factorisation_falls_back_to_the_general_verdict():
