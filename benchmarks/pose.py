@@ -82,34 +82,23 @@ def pose_cases(cfg, row, timed, peak_mb):
             )
         )
         # Seconds to minutes per call on a busy machine: few runs, no warm-up; the peak memory
-        # of a tenth of the queries.
-        many = timed(lambda m=model: m.predict(queries), max(1, cfg["repeats"] // 7), warmup=0)
-        peak = peak_mb(lambda m=model: m.predict(queries[:1000]))
-        out.append(
-            row(
-                "P3",
-                f"predict 10,000 queries, pose TPGMR {fusion}",
-                many,
-                peak,
-                [t * 10_000 for t in ref_1],
-                ref_note="per-step GMR x 10,000",
-                data="make_pick",
+        # of a tenth of the queries. Then both cores: the query chunks on two threads (they
+        # gain only while NumPy's calls, not the Python between them, hold the time).
+        for n_jobs, label in ((None, ""), (2, ", n_jobs=2")):
+            model.set_params(n_jobs=n_jobs)
+            many = timed(lambda m=model: m.predict(queries), max(1, cfg["repeats"] // 7), 0)
+            peak = peak_mb(lambda m=model: m.predict(queries[:1000])) if n_jobs is None else None
+            out.append(
+                row(
+                    "P3",
+                    f"predict 10,000 queries, pose TPGMR {fusion}{label}",
+                    many,
+                    peak,
+                    [t * 10_000 for t in ref_1],
+                    ref_note="per-step GMR x 10,000",
+                    data="make_pick",
+                )
             )
-        )
-        # Both cores: query chunks on two threads (NumPy frees the GIL), both fusion orders.
-        model.set_params(n_jobs=2)
-        two = timed(lambda m=model: m.predict(queries), max(1, cfg["repeats"] // 7), warmup=0)
-        out.append(
-            row(
-                "P3",
-                f"predict 10,000 queries, pose TPGMR {fusion}, n_jobs=2",
-                two,
-                None,
-                [t * 10_000 for t in ref_1],
-                ref_note="per-step GMR x 10,000",
-                data="make_pick",
-            )
-        )
     for r in out:
         target = TARGETS.get(r["case"])
         if target is not None:
