@@ -36,24 +36,13 @@ def homogeneous_row(d):
     return row
 
 
-# The signs of the adjugate of a 2 x 2 matrix.
-_ADJUGATE_SIGNS = np.array([[1.0, -1.0], [-1.0, 1.0]])
-
-
-def inverse_frames(frames, det=None):
-    """``B = A^{-1}`` and ``c = A^{-1} b`` of validated homogeneous frames ``(..., d+1, d+1)``.
-
-    ``det``: the determinants of the ``A`` when already computed (2 x 2 only).
-    """
+def inverse_frames(frames):
+    """``B = A^{-1}`` and ``c = A^{-1} b`` of validated homogeneous frames ``(..., d+1, d+1)``."""
+    if frames.shape[-1] == 3:
+        # The same arithmetic as the checked inverse, whichever route the frames took.
+        return _planar_inverse(_planar_quadratic_forms(frames), frames.shape[:-2])
     A, b = split(frames)
-    if A.shape[-1] == 2:
-        # The adjugate: a handful of element-wise operations instead of a batched LAPACK call.
-        if det is None:
-            det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
-        # [[d, -b], [-c, a]] / det
-        B = np.swapaxes(A[..., ::-1, ::-1], -1, -2) / (det[..., None, None] * _ADJUGATE_SIGNS)
-    else:
-        B = np.linalg.inv(A)
+    B = np.linalg.inv(A)
     return B, (B @ b[..., None])[..., 0]
 
 
@@ -86,19 +75,29 @@ def _planar_forms():
     return first, second, W
 
 
-def _planar_checked_inverse(frames, limit):
-    """:func:`checked_inverse` of 3 x 3 frames, from their quadratic forms
+def _planar_quadratic_forms(frames):
+    """``[adj(A) (4 entries), adj(A) b, det A, ||A||_F^2]`` of 3 x 3 frames, ``(N, 8)``
     (:func:`_planar_forms`)."""
     f = frames.reshape(-1, 9)
     first, second, W = _planar_forms()
-    forms = (f[:, first] * f[:, second]) @ W
+    return (f[:, first] * f[:, second]) @ W
+
+
+def _planar_inverse(forms, batch):
+    """``B`` ``batch + (2, 2)`` and ``c`` ``batch + (2,)`` from :func:`_planar_quadratic_forms`."""
+    inverse = forms[:, :6] / forms[:, 6:7]
+    return inverse[:, :4].reshape(batch + (2, 2)), inverse[:, 4:].reshape(batch + (2,))
+
+
+def _planar_checked_inverse(frames, limit):
+    """:func:`checked_inverse` of 3 x 3 frames, from their quadratic forms
+    (:func:`_planar_forms`)."""
+    forms = _planar_quadratic_forms(frames)
     det, norm2 = forms[:, 6], forms[:, 7]
     # For 2 x 2 matrices ||A^{-1}||_F = ||A||_F / |det A| (a zero or NaN det fails).
     if not (norm2 < limit * np.abs(det)).all():
         return None
-    inverse = forms[:, :6] / det[:, None]
-    batch = frames.shape[:-2]
-    return inverse[:, :4].reshape(batch + (2, 2)), inverse[:, 4:].reshape(batch + (2,))
+    return _planar_inverse(forms, frames.shape[:-2])
 
 
 def checked_inverse(frames, limit):
