@@ -89,7 +89,7 @@ def product_soa(me, mq, L_ee, L_eo, L_oo, return_cov=True):
     for _ in range(_MAX_ITER):
         eta, parts = orientation_residual(mu, mq, el)
         if step_matrix is None:
-            step_matrix = inverse3(schur(el, _half_matrix(parts[0])))
+            step_matrix = inverse3(schur(el, S.half_matrix(parts[0])))
         elif rebuild:
             step_matrix = -inverse3(newton_jacobian(el, *parts))
         step = np.einsum("ij...,j...->i...", step_matrix, eta)
@@ -107,7 +107,7 @@ def product_soa(me, mq, L_ee, L_eo, L_oo, return_cov=True):
         return mu_e, mu, None
     # Block inverse of the transported precision through its Schur complement.
     a = me.shape[0]
-    R = _half_matrix(r)
+    R = S.half_matrix(r)
     cov_oo = inverse3(schur(el, R))
     H = _back(chol, np.einsum("kjp...,ijp...->ki...", y, R))  # F⁻¹ Σ_p Λ^p_eo R_pᵀ
     cov_eo = -np.einsum("ij...,jk...->ik...", H, cov_oo)
@@ -207,7 +207,7 @@ def orientation_residual(mu, mq, el):
     u, half, s = S.rotation_vectors(r)
     v = np.einsum("ijpq...,jq...->ip...", el[4], u)
     v += el[3]
-    return _rotate_half(r, v).sum(axis=1), (r, u, half, s, v)
+    return S.rotate_half(r, v).sum(axis=1), (r, u, half, s, v)
 
 
 def schur(el, R):
@@ -242,8 +242,8 @@ def newton_jacobian(el, r, u, half, s, v):
     M *= 0.5
     t, c = np.empty(v.shape[1:]), np.empty(v.shape)
     for j in range(3):
-        inner[:, j] += _cross_into(v, M[:, j], c, t)
-    return np.einsum("ijp...,jkp...->ik...", _half_matrix(r), inner)
+        inner[:, j] += S.cross_into(v, M[:, j], c, t)
+    return np.einsum("ijp...,jkp...->ik...", S.half_matrix(r), inner)
 
 
 def _poly_skew(u, theta2, c1, c2):
@@ -268,69 +268,12 @@ def _poly_skew(u, theta2, c1, c2):
     return out
 
 
-# q -> μ⁻¹ ⊗ q and q -> μ ⊗ q as 4 x 4 matrices: entry [i, j] is SIGN[i, j] * μ[INDEX[i, j]].
-_INDEX = np.array([[3, 2, 1, 0], [2, 3, 0, 1], [1, 0, 3, 2], [0, 1, 2, 3]])
-_INV_LEFT_SIGN = np.array([[1, 1, -1, -1], [-1, 1, 1, -1], [1, -1, 1, -1], [1, 1, 1, 1]])
-_LEFT_SIGN = np.array([[1, -1, 1, 1], [1, 1, -1, 1], [-1, 1, 1, 1], [-1, -1, -1, 1]])
-
-
-def _quat_matrix(mu, sign):
-    """The ``(4, 4, ...)`` matrices of ``q -> μ⁻¹ ⊗ q`` or ``q -> μ ⊗ q`` (``sign``)."""
-    return mu[_INDEX] * sign.reshape(sign.shape + (1,) * (mu.ndim - 1)).astype(float)
-
-
 def _relative(mu, q):
     """``μ⁻¹ ⊗ q_p`` for ``mu`` ``(4, ...)`` and ``q`` ``(4, P, ...)``, on the hemisphere
     ``w >= 0`` (:func:`~sklearn_tpgmr._manifold_soa.relative_rotation` as one matrix product
     per cell: fewer, larger array operations)."""
-    out = np.einsum("ij...,jp...->ip...", _quat_matrix(mu, _INV_LEFT_SIGN), q)
+    out = np.einsum("ij...,jp...->ip...", S.left_matrix(mu, inverse=True), q)
     np.negative(out, out=out, where=out[3] < 0)  # q and -q: the same relative rotation
-    return out
-
-
-def _cross_into(a, b, out, t):
-    """``out = a × b`` for ``(3, ...)`` arrays, ``t`` a scratch entry."""
-    np.multiply(a[1], b[2], out=out[0])
-    out[0] -= np.multiply(a[2], b[1], out=t)
-    np.multiply(a[2], b[0], out=out[1])
-    out[1] -= np.multiply(a[0], b[2], out=t)
-    np.multiply(a[0], b[1], out=out[2])
-    out[2] -= np.multiply(a[1], b[0], out=t)
-    return out
-
-
-def _rotate_half(r, x):
-    """:func:`~sklearn_tpgmr._manifold_soa.rotate_half` with fewer temporaries:
-    ``x + v × x + v × (v × x) / (1 + w)``."""
-    t = np.empty(x.shape[1:])
-    c = _cross_into(r, x, np.empty_like(x), t)
-    d = _cross_into(r, c, np.empty_like(x), t)
-    d /= 1.0 + r[3]
-    d += c
-    d += x
-    return d
-
-
-def _half_matrix(r):
-    """:func:`~sklearn_tpgmr._manifold_soa.half_matrix` into one buffer."""
-    x, y, z, w = r
-    c = 1.0 / (1.0 + w)
-    out = np.empty((3, 3) + w.shape)
-    xc, yc, zc = x * c, y * c, z * c
-    xx, yy, zz = x * xc, y * yc, z * zc
-    np.subtract(1.0, yy, out=out[0, 0])
-    out[0, 0] -= zz
-    np.subtract(1.0, xx, out=out[1, 1])
-    out[1, 1] -= zz
-    np.subtract(1.0, xx, out=out[2, 2])
-    out[2, 2] -= yy
-    for (i, j), p, k in (((0, 1), x * yc, z), ((0, 2), x * zc, y), ((1, 2), y * zc, x)):
-        if (i, j) == (0, 2):
-            np.add(p, k, out=out[i, j])
-            np.subtract(p, k, out=out[j, i])
-        else:
-            np.subtract(p, k, out=out[i, j])
-            np.add(p, k, out=out[j, i])
     return out
 
 
@@ -341,7 +284,7 @@ def _times_exp(mu, step):
     e = np.empty((4,) + theta.shape)
     np.multiply(step, np.sin(half) / np.maximum(theta, 1e-300), out=e[:3])  # step = 0: any
     np.cos(half, out=e[3])
-    return np.einsum("ij...,j...->i...", _quat_matrix(mu, _LEFT_SIGN), e)
+    return np.einsum("ij...,j...->i...", S.left_matrix(mu), e)
 
 
 # The adjugate of a 3 x 3 matrix (flattened entries, row-major): adj = M[A] M[B] - M[C] M[D].

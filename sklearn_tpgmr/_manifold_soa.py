@@ -13,6 +13,20 @@ import numpy as np
 
 from .manifold import _MAX_ITER, FRECHET_TOL
 
+# q -> μ ⊗ q and q -> μ⁻¹ ⊗ q (unit μ) as 4 x 4 matrices: entry [i, j] is
+# sign[i, j] * μ[_INDEX[i, j]].
+_INDEX = np.array([[3, 2, 1, 0], [2, 3, 0, 1], [1, 0, 3, 2], [0, 1, 2, 3]])
+_LEFT_SIGN = np.array([[1, -1, 1, 1], [1, 1, -1, 1], [-1, 1, 1, 1], [-1, -1, -1, 1]])
+_INV_LEFT_SIGN = np.array([[1, 1, -1, -1], [-1, 1, 1, -1], [1, -1, 1, -1], [1, 1, 1, 1]])
+
+
+def left_matrix(mu, inverse=False):
+    """The ``(4, 4, ...)`` matrices of the left products ``q -> μ ⊗ q`` (``inverse``:
+    ``q -> μ⁻¹ ⊗ q``, for unit ``μ``) of quaternions ``mu`` ``(4, ...)``, ``(x, y, z, w)``
+    order: a quaternion product as one contraction."""
+    sign = _INV_LEFT_SIGN if inverse else _LEFT_SIGN
+    return mu[_INDEX] * sign.reshape(sign.shape + (1,) * (mu.ndim - 1)).astype(float)
+
 
 def quat_multiply(p, q):
     """``p ⊗ q`` with components first: ``(4, ...)`` arrays (or sequences of four arrays)."""
@@ -73,33 +87,51 @@ def rotate_half(r, x):
     transport of :func:`transport_matrix` without its trigonometry.
 
     With ``r = (v, w)``: ``exp(u / 2) = (v, 1 + w) / sqrt(2 (1 + w))``, whose matrix is
-    ``I + [v]x + [v]x² / (1 + w)``. ``x`` ``(3, ...)`` broadcasts against ``r[0]``.
+    ``I + [v]x + [v]x² / (1 + w)``, so ``R x = x + v × x + v × (v × x) / (1 + w)``. ``x``
+    ``(3, ...)`` broadcasts against ``r[0]``.
     """
-    v = r[:3]
-    c = cross(v, x)
-    return x + c + cross(v, c) / (1.0 + r[3])
+    t = np.empty(x.shape[1:])
+    c = cross_into(r, x, np.empty_like(x), t)
+    d = cross_into(r, c, np.empty_like(x), t)
+    d /= 1.0 + r[3]
+    d += c
+    d += x
+    return d
 
 
-def cross(a, b):
-    """Cross products of ``(3, ...)`` arrays."""
-    return np.stack(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
+def cross_into(a, b, out, t):
+    """``out = a × b`` for ``(3, ...)`` arrays, ``t`` a scratch entry."""
+    np.multiply(a[1], b[2], out=out[0])
+    out[0] -= np.multiply(a[2], b[1], out=t)
+    np.multiply(a[2], b[0], out=out[1])
+    out[1] -= np.multiply(a[0], b[2], out=t)
+    np.multiply(a[0], b[1], out=out[2])
+    out[2] -= np.multiply(a[1], b[0], out=t)
+    return out
 
 
 def half_matrix(r):
-    """The matrices ``(3, 3, ...)`` of :func:`rotate_half`: ``I + [v]x + [v]x² / (1 + w)``."""
+    """The matrices ``(3, 3, ...)`` of :func:`rotate_half`: ``I + [v]x + [v]x² / (1 + w)``, into
+    one buffer."""
     x, y, z, w = r
     c = 1.0 / (1.0 + w)
-    xx, yy, zz = x * x * c, y * y * c, z * z * c
-    xy, xz, yz = x * y * c, x * z * c, y * z * c
-    return np.stack(
-        [
-            np.stack([1.0 - yy - zz, xy - z, xz + y]),
-            np.stack([xy + z, 1.0 - xx - zz, yz - x]),
-            np.stack([xz - y, yz + x, 1.0 - xx - yy]),
-        ]
-    )
+    out = np.empty((3, 3) + w.shape)
+    xc, yc, zc = x * c, y * c, z * c
+    xx, yy, zz = x * xc, y * yc, z * zc
+    np.subtract(1.0, yy, out=out[0, 0])
+    out[0, 0] -= zz
+    np.subtract(1.0, xx, out=out[1, 1])
+    out[1, 1] -= zz
+    np.subtract(1.0, xx, out=out[2, 2])
+    out[2, 2] -= yy
+    for (i, j), p, k in (((0, 1), x * yc, z), ((0, 2), x * zc, y), ((1, 2), y * zc, x)):
+        if (i, j) == (0, 2):
+            np.add(p, k, out=out[i, j])
+            np.subtract(p, k, out=out[j, i])
+        else:
+            np.subtract(p, k, out=out[i, j])
+            np.add(p, k, out=out[j, i])
+    return out
 
 
 def frechet_mean(q, w, tol=FRECHET_TOL, max_iter=_MAX_ITER):
@@ -181,7 +213,7 @@ def _newton_step(mu, q, w):
     curvature term vanishes) and ``n = v / s``. Written without branches: ``(1 - a) / s²``
     carries an absolute error of ``eps`` into ``v vᵀ``, and ``0 / tiny`` is the limit at ``s = 0``.
     """
-    r = np.einsum("ijn,jkn->ikn", _inverse_left_matrix(mu), q)  # (4, n, N)
+    r = np.einsum("ijn,jkn->ikn", left_matrix(mu, inverse=True), q)  # (4, n, N)
     v, rw = r[:3], r[3]
     s2 = np.einsum("ikn,ikn->kn", v, v)
     s = np.sqrt(s2)
@@ -206,13 +238,6 @@ def _newton_step(mu, q, w):
     diag = np.einsum("kn,kn->n", w, a)
     step = solve_sym3([[H[0, 0]], [H[1, 0], H[1, 1]], [H[2, 0], H[2, 1], H[2, 2]]], diag, grad)
     return quat_multiply(mu, exp_quat(step)), step
-
-
-def _inverse_left_matrix(b):
-    """Matrices ``(4, 4, ...)`` of the left products ``q -> b⁻¹ ⊗ q`` (unit ``b``, ``(x, y, z, w)``
-    order): :func:`relative_rotation` (without its sign) as one contraction."""
-    bx, by, bz, bw = b
-    return np.array([[bw, bz, -by, -bx], [-bz, bw, bx, -by], [by, -bx, bw, -bz], [bx, by, bz, bw]])
 
 
 def steps_converged(largest, previous, tol=FRECHET_TOL):

@@ -19,6 +19,7 @@ over frames; the ``"product"`` order is :mod:`sklearn_tpgmr._pose_product_fusion
 import numpy as np
 
 from . import _gaussian as G
+from . import _manifold_soa as S
 from ._manifold_gmr import manifold_gmr
 from ._manifold_product import (
     _soa,
@@ -138,16 +139,7 @@ def _full_from_lower(a):
 
 def _left_matrix(p):
     """Matrices ``(..., 4, 4)`` of the left products ``q -> p ⊗ q`` (``(x, y, z, w)`` order)."""
-    x, y, z, w = np.moveaxis(p, -1, 0)
-    return np.stack(
-        [
-            np.stack([w, -z, y, x], -1),
-            np.stack([z, w, -x, y], -1),
-            np.stack([-y, x, w, z], -1),
-            np.stack([-x, -y, -z, w], -1),
-        ],
-        -2,
-    )
+    return np.ascontiguousarray(np.moveaxis(S.left_matrix(np.moveaxis(p, -1, 0)), (0, 1), (-2, -1)))
 
 
 def to_user(layout, mean_e, mean_q, cov):

@@ -162,6 +162,11 @@ def test_components_first_maps_are_scipys_including_near_half_turns():
     )
     v = rng.normal(size=(60, 3)) * np.r_[0.0, 1e-12, np.linspace(0.1, 2 * np.pi, 58)][:, None]
     assert np.allclose(S.exp_quat(v.T).T, Rotation.from_rotvec(v).as_quat(), rtol=0, atol=1e-15)
+    # The same products as 4 x 4 matrices (q -> p ⊗ q and q -> p⁻¹ ⊗ q), on scipy's.
+    left = np.einsum("ijn,jn->ni", S.left_matrix(qb.T), qq.T)
+    assert np.allclose(canonical_sign(left), canonical_sign(expected), rtol=0, atol=1e-15)
+    inverse = np.einsum("ijn,jn->ni", S.left_matrix(qb.T, inverse=True), qq.T)
+    assert np.allclose(canonical_sign(inverse), canonical_sign(relative.as_quat()), atol=1e-15)
 
 
 def test_components_first_frechet_mean_is_the_written_out_gauss_newton():
