@@ -516,6 +516,17 @@ def pose(cfg):
 
 
 # -- machine and report --------------------------------------------------------------------------
+def _compiled_kernels():
+    """Numba's version where the package's compiled kernels run, else why they do not."""
+    from sklearn_tpgmr import _compiled
+
+    if not _compiled.enabled():
+        return f"off (numba not installed, or {_compiled.ENV}=0): NumPy paths"
+    import numba
+
+    return f"numba {numba.__version__}"
+
+
 def machine():
     cpu = platform.processor()
     try:
@@ -548,6 +559,7 @@ def machine():
         "scipy": scipy.__version__,
         "scikit-learn": sklearn.__version__,
         "blas": blas,
+        "compiled_kernels": _compiled_kernels(),
         "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
         "platform": platform.platform(),
     }
@@ -574,6 +586,7 @@ def print_table(rows, info, previous=None):
             f"BLAS: {b.get('internal_api')} {b.get('version')} ({b.get('architecture')}, "
             f"{b.get('num_threads')} threads); OPENBLAS_CORETYPE={info['OPENBLAS_CORETYPE']}"
         )
+    print(f"Compiled kernels: {info['compiled_kernels']}")
     print(f"Load average at start: {info['load_average']}\n")
     head = (
         f"{'case':5} {'what':36} {'median':>9} {'IQR':>9} {'peak MB':>8} "

@@ -1,0 +1,50 @@
+"""Compiled kernels (Numba), optional: the ``speed`` extra (private).
+
+Some paths are bound by the cost of NumPy calls on tiny arrays (one query) or by the number of
+element-wise passes over many small cells (the pose model's Newton iterations), below what any
+arrangement of array calls reaches. Each module of this package holds one such path as loops
+compiled by Numba, the twin of a NumPy path elsewhere in the package, which stays the reference:
+the tests tie the two together, and the NumPy path runs wherever Numba is absent.
+
+A caller asks :func:`load` for a kernel module and runs its NumPy path when it gets ``None``:
+Numba is not installed, or the environment variable ``SKLEARN_TPGMR_NUMBA`` is ``0``. Numba is
+imported on first use, not with the package (importing it takes a few tenths of a second).
+Kernels compile on their first call and are cached on disk (``cache=True``), so a process after
+the first loads them in milliseconds; they release the GIL, so ``n_jobs`` threads run them in
+parallel.
+"""
+
+import functools
+import importlib
+import importlib.util
+import os
+
+__all__ = ["ENV", "enabled", "jit", "load"]
+
+ENV = "SKLEARN_TPGMR_NUMBA"
+
+
+@functools.cache
+def _numba_installed():
+    return importlib.util.find_spec("numba") is not None
+
+
+def enabled():
+    """Whether compiled kernels run: Numba installed and not switched off by :data:`ENV`."""
+    return os.environ.get(ENV, "1") != "0" and _numba_installed()
+
+
+def load(name):
+    """The kernel module ``name`` of this package, or ``None`` where they do not run."""
+    if not enabled():
+        return None
+    return importlib.import_module(f"{__name__}.{name}")
+
+
+def jit(function):
+    """Compile ``function`` with Numba as the kernels here are: no Python objects, cached on
+    disk, without the GIL, and NumPy's floating-point semantics (a division by zero gives an
+    infinity or a NaN, as in the NumPy twin, rather than raising)."""
+    import numba
+
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(function)

@@ -1,0 +1,35 @@
+"""The switch of the optional compiled kernels (``sklearn_tpgmr._compiled``)."""
+
+import numpy as np
+import pytest
+
+from sklearn_tpgmr import _compiled
+
+
+def test_the_environment_variable_switches_compiled_kernels_off(monkeypatch):
+    monkeypatch.setenv(_compiled.ENV, "0")
+    assert not _compiled.enabled()
+    assert _compiled.load("anything") is None
+
+
+def test_without_numba_nothing_is_loaded(monkeypatch):
+    monkeypatch.delenv(_compiled.ENV, raising=False)
+    monkeypatch.setattr(_compiled, "_numba_installed", lambda: False)
+    assert not _compiled.enabled()
+    assert _compiled.load("anything") is None
+
+
+def test_jit_compiles_with_numpy_floating_point_semantics():
+    pytest.importorskip("numba", reason="numba (the speed extra) is not installed")
+
+    def ratio(x, y):
+        out = np.empty_like(x)
+        for i in range(x.size):
+            out[i] = x[i] / y[i]
+        return out
+
+    compiled = _compiled.jit(ratio)
+    x, y = np.array([1.0, -1.0, 0.0, 3.0]), np.array([0.0, 0.0, 0.0, 2.0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        expected = x / y
+    np.testing.assert_array_equal(compiled(x, y), expected)
