@@ -9,9 +9,10 @@ covariances over ``[t, e, ω]``, body-frame rotation vectors last.
 
 import numpy as np
 
+from . import _compiled
 from . import _gaussian as G
 from . import _manifold_soa as S
-from .manifold import log_map, transport_matrix
+from .manifold import _MAX_ITER, FRECHET_TOL, log_map, transport_matrix
 
 __all__ = ["manifold_gmr"]
 
@@ -65,8 +66,12 @@ def gmr_soa(log_weights, me, mq, cov, times, return_cov=True):
 
     Components first, time last: ``(K, ..., T)`` for what varies with time, ``(K, ..., S)`` for
     what does not (``S`` is 1 or ``T``); the sums over components are sums over the leading
-    axis. The mean needs only the covariances' time column.
+    axis. The mean needs only the covariances' time column. Where the compiled kernels run,
+    :mod:`sklearn_tpgmr._compiled.manifold_gmr` does the same arithmetic step by step.
     """
+    kernels = _compiled.load("manifold_gmr")
+    if kernels is not None:
+        return _compiled_gmr(kernels, log_weights, me, mq, cov, times, return_cov)
     e = me.shape[0] - 1
     s_tt = cov[0, 0]  # (K, ..., S)
     g = cov[1:, 0] / s_tt  # gains (D - 1, K, ..., S)
@@ -86,6 +91,38 @@ def gmr_soa(log_weights, me, mq, cov, times, return_cov=True):
     dev = np.concatenate([point_e - out_e[..., None, :], log_map(out_q[..., None, :], point_q)], -1)
     total = within + dev[..., :, None] * dev[..., None, :]
     return out_e, out_q, G.symmetrize(np.einsum("...k,...kij->...ij", h, total))
+
+
+def _compiled_gmr(kernels, log_weights, me, mq, cov, times, return_cov):
+    """:func:`gmr_soa` by the compiled kernel, on the batch flattened: ``(., K, N, S)``."""
+    a, K, D = me.shape[0], me.shape[1], cov.shape[0]
+    batch = np.broadcast_shapes(me.shape[2:-1], mq.shape[2:-1], cov.shape[3:-1])
+    S = max(me.shape[-1], mq.shape[-1], cov.shape[-1])
+    N, T = int(np.prod(batch)), times.shape[0]
+
+    def flat(x, head):
+        return np.ascontiguousarray(np.broadcast_to(x, head + batch + (S,)).reshape(head + (N, S)))
+
+    out_e, out_q = np.empty((N, T, a - 1)), np.empty((N, T, 4))
+    out_cov = np.empty((N, T, D - 1, D - 1) if return_cov else (0, 0, 0, 0))
+    kernels.gmr(
+        np.ascontiguousarray(log_weights, dtype=float),
+        flat(me, (a, K)),
+        flat(mq, (4, K)),
+        flat(cov, (D, D, K)),
+        np.ascontiguousarray(times, dtype=float),
+        FRECHET_TOL,
+        _MAX_ITER,
+        out_e,
+        out_q,
+        out_cov,
+    )
+    shape = batch + (T,)
+    return (
+        out_e.reshape(shape + (a - 1,)),
+        out_q.reshape(shape + (4,)),
+        out_cov.reshape(shape + (D - 1, D - 1)) if return_cov else None,
+    )
 
 
 def _responsibilities(log_weights, m_t, s_tt, times):
