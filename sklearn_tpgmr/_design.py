@@ -31,8 +31,9 @@ import functools
 
 import numpy as np
 
+from . import _compiled
 from . import _gaussian as G
-from ._em import normalize_log_prob
+from ._em import _LOG_FLOOR, normalize_log_prob
 
 __all__ = ["QuadraticDesign"]
 
@@ -46,6 +47,9 @@ _COUNT_FLOOR = 10 * np.finfo(float).eps
 # The lower right block c I of the extended matrices [[A, I], [I, c I]] (QuadraticDesign.factor):
 # far above any entry of A^{-1} whose square is a double, so that c I - A^{-1} stays SPD.
 _EXTENDED_DIAGONAL = 1e150
+# The compiled EM iteration (QuadraticDesign.iterate) runs up to this many points x components
+# x columns of Φ; beyond, the NumPy steps' BLAS products and vectorised exp are faster.
+_COMPILED_MAX_WORK = 2**21
 
 
 @functools.lru_cache(maxsize=16)
@@ -292,6 +296,36 @@ class QuadraticDesign:
         coef[:, -1] += np.log(weights) - half_log_det + self._layout["constant"]
         return coef
 
+    # -- the compiled iteration ------------------------------------------------------------------
+    def compiled(self, K):
+        """Whether EM on ``K`` components runs :meth:`iterate`: the kernels run
+        (:func:`~sklearn_tpgmr._compiled.load`), ``Φ`` is kept, and the data are small enough
+        for the loops to beat the NumPy steps (``_COMPILED_MAX_WORK``)."""
+        if self._phi is None or self._phi.size * K > _COMPILED_MAX_WORK:
+            return False
+        return _compiled.load("em") is not None
+
+    def iterate(self, coef, reg, min_count, regular_bound):
+        """One EM iteration by the compiled kernel (:func:`._compiled.em.iterate`): the
+        E-step with ``coef`` (:meth:`coefficients`), the M-step (:meth:`maximize`, ``reg`` from
+        :meth:`regularizer`) and the next E-step's coefficients, which overwrite ``coef``.
+
+        Returns the log-likelihood of every point ``(N,)``, the priors ``(K,)``, the augmented
+        matrices ``(K, P, D + 1, D + 1)`` (buffers the next call overwrites) and ``coef``, or
+        None in its place when the parameters did not clear the fast degeneracy verdict
+        (fewer than ``min_count`` points' worth in a component, a correlation determinant not
+        above ``regular_bound``, or a failed factorisation): the caller repairs them.
+        """
+        work = self._workspace(coef.shape[0])
+        if work.compiled is None:
+            work.compiled = _CompiledBuffers(self, coef.shape[0], min_count, regular_bound)
+        c = work.compiled
+        clear = c.kernels.iterate(
+            self._phi, coef, c.gather, reg, c.constants, work.log_prob,
+            c.log_norm, c.sums, c.weights, c.augmented, c.lower, c.inverse,
+        )  # fmt: skip
+        return c.log_norm, c.weights, c.augmented, coef if clear else None
+
     # -- passes over the points ------------------------------------------------------------------
     def log_prob(self, coef):
         """Log-probabilities ``coef @ Φ`` of every component at every point, ``(K, N)``."""
@@ -360,3 +394,27 @@ class _Workspace:
         self.root = self.factor.diagonal(0, -2, -1)[..., 1:E]
         self.centred = self.extended[..., 0, 1:E]
         self.augmented_diagonal = self.extended.diagonal(0, -2, -1)[..., 1:E]
+        self.compiled = None  # the compiled iteration's (_CompiledBuffers), at its first use
+
+
+class _CompiledBuffers:
+    """The compiled iteration's arrays for one number of components (:meth:`~QuadraticDesign.
+    iterate`): the gather of the augmented matrices as int64, the kernel's constants and its
+    outputs."""
+
+    def __init__(self, design, K, min_count, regular_bound):
+        P, D = design.shape
+        E = D + 1
+        self.kernels = _compiled.load("em")
+        self.gather = np.ascontiguousarray(design._layout["gather"], dtype=np.int64)
+        # In the kernel's order: the clip of the log-responsibilities and its exp (NumPy's),
+        # the points, the count floor, min_count, regular_bound, the log-density's constant.
+        self.constants = np.array(
+            [_LOG_FLOOR, np.exp(_LOG_FLOOR), design.n_points, _COUNT_FLOOR, min_count,
+             regular_bound, design._layout["constant"]]
+        )  # fmt: skip
+        self.log_norm = np.empty(design.n_points)
+        self.sums = np.empty((K, design.n_columns))
+        self.weights = np.empty(K)
+        self.augmented = np.empty((K, P, E, E))
+        self.lower, self.inverse = np.zeros((E, E)), np.zeros((E, E))

@@ -51,8 +51,9 @@ def run_em(params, e_step, m_step, *, tol, max_iter, repair=None, verbose=0, nam
     e_step : callable
         ``e_step(params) -> (log_norm, resp)``: the log-likelihood of every point, ``(N,)``, and
         the responsibilities in whatever layout ``m_step`` takes.
-    m_step : callable
-        ``m_step(resp) -> params``.
+    m_step : callable or None
+        ``m_step(resp) -> params``; None when ``e_step`` runs both steps (a compiled
+        iteration): ``e_step(params) -> (log_norm, params)``.
     tol : float
         Stop when the average log-likelihood improves by less than this, after
         :data:`MIN_ITER` iterations (PbDlib's rule).
@@ -83,7 +84,7 @@ def run_em(params, e_step, m_step, *, tol, max_iter, repair=None, verbose=0, nam
     for n_iter in range(1, max_iter + 1):
         start = time.perf_counter()
         log_norm, resp = e_step(params)
-        params = m_step(resp)
+        params = resp if m_step is None else m_step(resp)
         lower_bounds.append(float(np.add.reduce(log_norm)) / log_norm.shape[0])  # np.mean's sum
         if verbose:
             took = f" ({time.perf_counter() - start:.3g} s)" if verbose >= 2 else ""

@@ -21,10 +21,11 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.utils import check_random_state
 
 from . import _gaussian as G
+from ._em_init import time_bins
 from ._validation import check_n_components
 from .frames import from_affine, split
 from .manifold import frechet_mean, log_map, polar_rotation, quat_inverse, quat_multiply
-from .mixture import _degenerate, local_data, regularization_scale, time_bins
+from .mixture import _degenerate, local_data, regularization_scale
 
 _LOG_2PI = np.log(2.0 * np.pi)
 # Input quaternions whose norms differ from 1 by more than this are an error (rounded logs pass).

@@ -13,7 +13,6 @@ import warnings
 import numpy as np
 from scipy.special import logsumexp
 from sklearn.base import BaseEstimator, DensityMixin, _fit_context
-from sklearn.cluster import KMeans
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
@@ -25,6 +24,7 @@ from ._criteria import TPGMMCriteriaMixin
 from ._design import QuadraticDesign
 from ._docstrings import fill_doc
 from ._em import MIN_ITER, normalize_log_prob, run_em
+from ._em_init import _diagonal, _init_resp, _init_time
 from ._local_data import local_data, regularization_scale, resolve_times
 from ._params import CachedParamsMixin
 from ._validation import (
@@ -88,55 +88,6 @@ def _coefficients(design, weights, augmented, factor=None, half_log_det=None):
     return design.coefficients(weights, factor, half_log_det)
 
 
-def _diagonal(reg_covar, D):
-    """``reg_covar`` (a float, or per frame and dimension ``(P, D)``) as diagonal matrices."""
-    return np.asarray(reg_covar, dtype=float)[..., None] * np.eye(D)
-
-
-def time_bins(t, n_components):
-    """PbDlib's time-based initialisation's bins: K equal bins, ``edge_i <= t < edge_{i+1}``.
-
-    Returns the responsibilities ``(K, N)`` (one-hot) and the counts ``(K,)``; the Euclidean and
-    the pose EM both start from them.
-    """
-    # np.linspace(lo, hi, K + 1)'s own arithmetic, without its Python wrapper (a sixth of this).
-    lo, hi = np.minimum.reduce(t), np.maximum.reduce(t)
-    edges = np.arange(n_components + 1.0) * ((hi - lo) / n_components) + lo
-    edges[-1] = hi
-    labels = np.searchsorted(edges, t, side="right") - 1  # the last stamp falls in bin K: no bin
-    counts = np.bincount(labels, minlength=n_components + 1)[:n_components]
-    if (counts < 2).any():
-        raise ValueError(
-            f"init_params='time' needs at least 2 points in each of the n_components="
-            f"{n_components} time bins; found bin counts {counts.tolist()}. Use fewer components "
-            "or more time steps."
-        )
-    return (labels == np.arange(n_components)[:, None]).astype(float), counts
-
-
-def _init_time(data, n_components, reg_covar, design=None):
-    """PbDlib's time-based initialisation: the :func:`time_bins`' unbiased moments."""
-    resp, counts = time_bins(data[:, 0, 0], n_components)
-    design = QuadraticDesign(data) if design is None else design
-    # Unbiased (N - 1) scatter, as MATLAB's cov().
-    _, means, covariances = design.moments(design.sums(resp), ddof=1.0, floor=0.0)
-    covariances += _diagonal(reg_covar, data.shape[2])
-    return counts / counts.sum(), means, covariances
-
-
-def _init_resp(data, n_components, init_params, random_state):
-    N = data.shape[0]
-    if init_params == "kmeans":
-        labels = (
-            KMeans(n_clusters=n_components, n_init=1, random_state=random_state)
-            .fit(data.reshape(N, -1))
-            .labels_
-        )
-        return (labels[:, None] == np.arange(n_components)).astype(float)
-    resp = random_state.uniform(size=(N, n_components))
-    return resp / resp.sum(axis=1, keepdims=True)
-
-
 def _clearly_regular(root, diag):
     """Whether every correlation matrix is far from singular, from the diagonals of the
     covariances' Cholesky factors ``root`` and of the covariances ``diag`` (both (K, P, D)).
@@ -148,9 +99,13 @@ def _clearly_regular(root, diag):
     """
     ratio = root * root
     ratio /= diag
-    D = diag.shape[-1]
-    bound = _SINGULAR_RTOL * D ** (D - 1) * (1.0 + 1e-9)
+    bound = _regular_bound(diag.shape[-1])
     return bool(np.minimum.reduce(np.multiply.reduce(ratio, axis=-1), axis=None) > bound)
+
+
+def _regular_bound(D):
+    """:func:`_clearly_regular`'s threshold on the determinant of a correlation matrix."""
+    return _SINGULAR_RTOL * D ** (D - 1) * (1.0 + 1e-9)
 
 
 def _clearly_healthy(weights, N, root, diag):
@@ -166,6 +121,15 @@ def _checked(design, weights, N, extended, factor, root, diag):
     if factor is not None and _clearly_healthy(weights, N, root, diag):
         return weights, extended, factor, _half_log_det(root)
     return weights, extended, None, None
+
+
+def _compiled_params(design, weights, augmented, factor, half_log_det):
+    """EM's parameters on the compiled path (:meth:`QuadraticDesign.iterate`): the priors, the
+    augmented matrices and the E-step's coefficients, or None for those when ``factor`` is
+    (the E-step then factorises, as the NumPy one)."""
+    if factor is None:
+        return weights, augmented, None
+    return weights, augmented, _coefficients(design, weights, augmented, factor, half_log_det)
 
 
 def _half_log_det(root):
@@ -317,22 +281,37 @@ def fit_tpgmm(
         # factorisation per iteration, in the M-step (and one of the initial matrices).
         reg = design.regularizer(reg_covar)
 
-        def e_step(params):
-            # The log-likelihoods and the M-step's sums (the "responsibilities" run_em passes on).
-            return design.expectations(_coefficients(design, *params))
+        compiled = design.compiled(n_components)
+        if compiled:  # both steps and the next E-step's coefficients in one compiled call
+            bound, m_step = _regular_bound(D), None
 
-        def m_step(sums):
-            # The M-step with its factorisation and _repair's fast verdict, in the design's
-            # buffers: when it clears, repair has nothing to do.
-            counts, *factorized = design.maximize(sums, reg)
-            return _checked(design, counts / N, N, *factorized)
+            def e_step(params):
+                weights, augmented, coef = params
+                if coef is None:  # after a repair that did not factorise (the NumPy E-step's)
+                    coef = _coefficients(design, weights, augmented)
+                log_norm, *params = design.iterate(coef, reg, _MIN_COUNT, bound)
+                return log_norm, tuple(params)
+
+        else:
+
+            def e_step(params):
+                # The log-likelihoods and the M-step's sums (the "responsibilities" run_em
+                # passes on).
+                return design.expectations(_coefficients(design, *params))
+
+            def m_step(sums):
+                # The M-step with its factorisation and _repair's fast verdict, in the design's
+                # buffers: when it clears, repair has nothing to do.
+                counts, *factorized = design.maximize(sums, reg)
+                return _checked(design, counts / N, N, *factorized)
 
         def repair(params, n_iter):
-            if params[3] is not None:  # the M-step's verdict: nothing degenerate
-                return params, False
-            count = len(reseeds)
-            params = _repair(design, data, *params[:2], n_iter, reseeds, spent)
-            return params, len(reseeds) > count
+            if params[-1] is None:  # the M-step's verdict did not clear: _repair decides
+                count = len(reseeds)
+                params = _repair(design, data, *params[:2], n_iter, reseeds, spent)
+                params = _compiled_params(design, *params) if compiled else params
+                return params, len(reseeds) > count
+            return params, False
 
         # NumPy's Cholesky (QuadraticDesign.maximize, factorize) tells a failure by the flag.
         with np.errstate(invalid="raise"):
@@ -341,6 +320,8 @@ def fit_tpgmm(
             )
             if params[3] is None:
                 params = _repair(design, data, *params[:2], 0, reseeds, spent)
+            if compiled:
+                params = _compiled_params(design, *params)
             (weights, augmented, *_), diagnostics = run_em(
                 params,
                 e_step,

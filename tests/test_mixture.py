@@ -10,8 +10,9 @@ from sklearn import config_context
 from sklearn.exceptions import ConvergenceWarning
 
 from sklearn_tpgmr import TPGMM
+from sklearn_tpgmr._em_init import _init_time
 from sklearn_tpgmr.frames import to_global
-from sklearn_tpgmr.mixture import _init_time, local_data
+from sklearn_tpgmr.mixture import local_data
 
 
 @pytest.mark.parametrize("init_params", ["time", "kmeans", "random"])
