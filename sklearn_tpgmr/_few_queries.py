@@ -12,6 +12,10 @@ with fewer, larger calls (``ReproductionMixin._reproduce`` takes it when the que
   ``Λ`` over ``[x, t]``, extended by the information vector ``η`` and an identity block (below),
   gives the time marginal, the conditional means and the factor of the conditional covariance;
 - the moments over the steps: ``_fusion._static_moments``, shared with the many-query path.
+
+Where the compiled kernels run (``_compiled.few_queries``), :func:`reproduce_compiled` does it
+all in one call, and also for frames or weights that change at every step (αTP-GMR's
+relevance), the twin there of ``_fusion``'s per-step path.
 """
 
 import functools
@@ -21,7 +25,7 @@ import numpy as np
 from . import _gaussian as G
 from ._fusion import _homogeneous, _log_coefficients, _static_moments
 
-__all__ = ["reproduce"]
+__all__ = ["reproduce", "reproduce_compiled"]
 
 # The diagonal of the extension: above any entry of Λ's inverse and any μ^T Λ μ (so that the
 # extended matrix is SPD whenever Λ is), its square root still far from overflow.
@@ -114,3 +118,23 @@ def reproduce(state, B, c, weights, return_cov):
         return None
     coef, x, cov = _gmr_terms(L, state["log_weights"])
     return _static_moments(coef, x, cov, state["basis"], return_cov)
+
+
+def reproduce_compiled(kernels, state, B, b, weights, return_cov):
+    """:func:`reproduce` by the compiled kernels ``kernels`` (``_compiled.few_queries``), for
+    frames of inverse matrices ``B`` and translations ``b``, ``(Q, P, ...)`` or per step
+    ``(Q, S, P, ...)``, and weights ``(S_w, P)`` or None; None when a fused precision is not
+    positive definite."""
+    if b.ndim == 3:  # static frames: one step
+        B, b = B[:, None], b[:, None]
+    Q, S, P, d = b.shape
+    # Writeable, C-contiguous arrays throughout: one compiled signature for every call.
+    weights = np.ones((1, P)) if weights is None else np.ascontiguousarray(weights)
+    basis = state["basis"]
+    mean = np.empty((Q, basis.shape[1], d))
+    cov = np.empty((Q, basis.shape[1], d, d) if return_cov else (0, 0, 0, 0))
+    kernel = kernels.static_product if S == weights.shape[0] == 1 else kernels.per_step_product
+    B, b = np.ascontiguousarray(B), np.ascontiguousarray(b)
+    if not kernel(state["blocks"], B, b, weights, state["log_weights"], basis, mean, cov):
+        return None
+    return mean, (cov if return_cov else None)

@@ -8,7 +8,7 @@ which moves the fitted components by the frames and fuses them with the kernel o
 
 import numpy as np
 
-from . import _few_queries
+from . import _compiled, _few_queries
 from ._base import reproduce_in_chunks
 from ._fusion import FUSIONS, checked_inverse, frame_maps, homogeneous_row, inverse_frames
 from ._pose_model import pose_kernel
@@ -65,6 +65,14 @@ class ReproductionMixin:
         kernel = self._kernel()
         state = self._reproduction_state(times)
         Q = frames.shape[0]
+        if Q <= _FEW_QUERIES and self.fusion == "product" and self.orientation is None:
+            kernels = _compiled.load("few_queries")
+            if kernels is not None:
+                B = inverse_frames(frames)[0] if inverse is None else inverse[0]
+                b = frames[..., :-1, -1]
+                out = _few_queries.reproduce_compiled(kernels, state, B, b, weights, return_cov)
+                if out is not None:
+                    return out
         if self._few_queries(frames, weights):
             B, c = inverse_frames(frames) if inverse is None else inverse
             out = _few_queries.reproduce(state, B, c, weights, return_cov)
@@ -111,13 +119,26 @@ class ReproductionMixin:
             and frames.shape[-3:] == (P, d + 1, d + 1)
             and (frames.ndim == 4 or (frames.ndim == 5 and frames.shape[1] in (1, n_steps)))
             and frames.size > 0
-            # Finite and within the magnitudes check_frames allows (NaN fails the comparison),
-            # with exact homogeneous last rows.
-            and np.abs(frames).max() <= MAX_ABS_VALUE
-            and not (frames[..., d, :] != homogeneous_row(d)).any()
         ):
-            inverse = checked_inverse(frames, 1e-1 * MAX_FRAME_CONDITION)
-            if inverse is not None:
-                return frames, inverse
+            kernels = _compiled.load("frame_check") if d == 2 else None
+            if kernels is not None:
+                # The same checks and inverses in one pass (_compiled.frame_check).
+                B = np.empty(frames.shape[:-2] + (2, 2))
+                c = np.empty(frames.shape[:-2] + (2,))
+                flat = np.ascontiguousarray(frames).reshape(-1, 3, 3)
+                limit = 1e-1 * MAX_FRAME_CONDITION
+                if kernels.planar_checked_inverse(
+                    flat, MAX_ABS_VALUE, limit, B.reshape(-1, 2, 2), c.reshape(-1, 2)
+                ):
+                    return frames, (B, c)
+            elif (
+                # Finite and within the magnitudes check_frames allows (NaN fails the
+                # comparison), with exact homogeneous last rows.
+                np.abs(frames).max() <= MAX_ABS_VALUE
+                and not (frames[..., d, :] != homogeneous_row(d)).any()
+            ):
+                inverse = checked_inverse(frames, 1e-1 * MAX_FRAME_CONDITION)
+                if inverse is not None:
+                    return frames, inverse
         frames = check_frames(frames, n_steps=n_steps, n_features=d, n_frames=P)
         return frames, None

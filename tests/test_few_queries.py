@@ -2,7 +2,8 @@
 frame inverse of predict's frame check.
 
 The few-query path moves and fuses the components in one matrix product and conditions them
-on time with one batched Cholesky factorisation of an extended matrix; these tests hold it to
+on time with one batched Cholesky factorisation of an extended matrix (or runs the compiled
+kernels, ``_compiled.few_queries``, where they run); these tests hold both twins to
 the per-step reference of ``benchmarks/reference.py`` and to the many-query path (the same
 model's ``move`` / ``fuse``), on shapes other than the reaching data's, and check that predict
 takes it exactly when it should.
@@ -16,7 +17,7 @@ import pytest
 from conftest import make_demos, random_frames
 from numpy.testing import assert_allclose
 
-from sklearn_tpgmr import TPGMR, AlphaTPGMR, _few_queries, _reproduction
+from sklearn_tpgmr import TPGMR, AlphaTPGMR, _compiled, _few_queries, _reproduction
 from sklearn_tpgmr._fusion import checked_inverse, frame_maps
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -40,9 +41,20 @@ def _general(model, frames, times, weights, return_cov):
     return kernel.fuse(state, kernel.move(state, *frame_maps(frames)), weights, return_cov)
 
 
+@pytest.fixture(params=["compiled", "numpy"])
+def path(request, monkeypatch):
+    """Both twins of the few-query path: the compiled kernels and the NumPy one."""
+    if request.param == "compiled":
+        pytest.importorskip("numba", reason="numba (the speed extra) is not installed")
+        monkeypatch.delenv(_compiled.ENV, raising=False)
+    else:
+        monkeypatch.setenv(_compiled.ENV, "0")
+    return request.param
+
+
 @pytest.mark.parametrize(("d", "P", "K"), [(2, 2, 3), (3, 3, 5), (2, 3, 1), (3, 2, 4)])
 @pytest.mark.parametrize("n_queries", [1, 2, _reproduction._FEW_QUERIES])
-def test_few_queries_match_the_reference_and_the_general_path(d, P, K, n_queries):
+def test_few_queries_match_the_reference_and_the_general_path(path, d, P, K, n_queries):
     model, ref, times = _fitted(d, P, K)
     rng = np.random.default_rng(10 * d + n_queries)
     queries = random_frames(rng, (n_queries, P), d)
@@ -64,6 +76,8 @@ def test_few_queries_match_the_reference_and_the_general_path(d, P, K, n_queries
 
 
 def test_predict_takes_the_few_query_path_exactly_when_it_applies(monkeypatch):
+    # The NumPy path (with the compiled kernels, tests/test_compiled_few_queries.py).
+    monkeypatch.setenv(_compiled.ENV, "0")
     model, _, times = _fitted(2, 2, 3)
     alpha = AlphaTPGMR(n_components=3, gamma=-0.5, smoothing_window=3)
     X, F = make_demos(n_demos=4, n_steps=21, random_state=4)
@@ -92,7 +106,8 @@ def test_predict_takes_the_few_query_path_exactly_when_it_applies(monkeypatch):
     assert calls == [1, _reproduction._FEW_QUERIES]
 
 
-def test_a_failed_factorisation_falls_back_to_the_general_verdict():
+def test_a_failed_factorisation_falls_back_to_the_general_verdict(monkeypatch):
+    monkeypatch.setenv(_compiled.ENV, "0")
     model, _, _ = _fitted(2, 2, 3)
     query = random_frames(np.random.default_rng(1), (1, 2), 2)
     # An indefinite fused precision: the extended factorisation fails, and the general path
