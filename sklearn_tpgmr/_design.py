@@ -47,9 +47,12 @@ _COUNT_FLOOR = 10 * np.finfo(float).eps
 # The lower right block c I of the extended matrices [[A, I], [I, c I]] (QuadraticDesign.factor):
 # far above any entry of A^{-1} whose square is a double, so that c I - A^{-1} stays SPD.
 _EXTENDED_DIAGONAL = 1e150
-# The compiled EM iteration (QuadraticDesign.iterate) runs up to this many points x components
-# x columns of Φ; beyond, the NumPy steps' BLAS products and vectorised exp are faster.
-_COMPILED_MAX_WORK = 2**21
+# The compiled EM iteration (QuadraticDesign.iterate) runs up to this many points x components:
+# its exp and log are the C library's, one value at a time, where NumPy's run vectorised, so
+# beyond some 10,000 responsibilities the fixed cost it saves no longer pays for them (measured
+# on Data02, the more/ sets and the benchmark's larger cases: 0.4-0.9 of the NumPy steps' time
+# below 2^13, 1.0 at 12,000, 1.2 at 160,000).
+_COMPILED_MAX_RESPONSIBILITIES = 2**13
 
 
 @functools.lru_cache(maxsize=16)
@@ -300,8 +303,8 @@ class QuadraticDesign:
     def compiled(self, K):
         """Whether EM on ``K`` components runs :meth:`iterate`: the kernels run
         (:func:`~sklearn_tpgmr._compiled.load`), ``Φ`` is kept, and the data are small enough
-        for the loops to beat the NumPy steps (``_COMPILED_MAX_WORK``)."""
-        if self._phi is None or self._phi.size * K > _COMPILED_MAX_WORK:
+        for the loops to beat the NumPy steps (``_COMPILED_MAX_RESPONSIBILITIES``)."""
+        if self._phi is None or self.n_points * K > _COMPILED_MAX_RESPONSIBILITIES:
             return False
         return _compiled.load("em") is not None
 
@@ -322,7 +325,7 @@ class QuadraticDesign:
         c = work.compiled
         clear = c.kernels.iterate(
             self._phi, coef, c.gather, reg, c.constants, work.log_prob,
-            c.log_norm, c.sums, c.weights, c.augmented, c.lower, c.inverse,
+            c.log_norm, c.top, c.sums, c.weights, c.augmented, c.lower, c.inverse,
         )  # fmt: skip
         return c.log_norm, c.weights, c.augmented, coef if clear else None
 
@@ -413,7 +416,7 @@ class _CompiledBuffers:
             [_LOG_FLOOR, np.exp(_LOG_FLOOR), design.n_points, _COUNT_FLOOR, min_count,
              regular_bound, design._layout["constant"]]
         )  # fmt: skip
-        self.log_norm = np.empty(design.n_points)
+        self.log_norm, self.top = np.empty(design.n_points), np.empty(design.n_points)
         self.sums = np.empty((K, design.n_columns))
         self.weights = np.empty(K)
         self.augmented = np.empty((K, P, E, E))

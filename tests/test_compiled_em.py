@@ -174,7 +174,7 @@ def test_the_compiled_iteration_runs_only_where_it_pays(monkeypatch):
     monkeypatch.setenv(_compiled.ENV, "1")
     pytest.importorskip("numba", reason="numba (the speed extra) is not installed")
     assert design.compiled(3)
-    monkeypatch.setattr(design_module, "_COMPILED_MAX_WORK", design.n_columns * 150 * 2)
+    monkeypatch.setattr(design_module, "_COMPILED_MAX_RESPONSIBILITIES", 150 * 2)
     assert design.compiled(2) and not design.compiled(3)
     assert not QuadraticDesign(data, cache_doubles=0).compiled(3)  # Φ rebuilt in blocks
 
@@ -245,7 +245,7 @@ def test_data02_fit_is_the_same_with_kernels_on_and_off(kernels, monkeypatch, da
 def test_fits_on_more_data_sets_are_the_same_with_kernels_on_and_off(kernels, monkeypatch, path):
     with np.load(path) as f:
         X, F, times = f["X"], from_affine(f["A"], f["b"]), f["times"]
-    for K in (3, 6):
+    for K in (3, 5):
         (on, _), (off, _) = _fits(
             monkeypatch,
             lambda K=K: TPGMM(K, times=times, reg_covar_scale="relative").fit(X, F),

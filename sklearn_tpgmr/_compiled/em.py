@@ -17,20 +17,24 @@ from . import jit
 
 
 @jit
-def normalize(log_prob, floor, exp_floor, log_norm):
+def normalize(log_prob, floor, exp_floor, log_norm, top):
     """Responsibilities over the components (overwriting ``log_prob`` (K, N)) and the
     log-normalisers ``log_norm`` (N,), as :func:`~sklearn_tpgmr._em.normalize_log_prob`: terms
-    below ``floor`` of the largest count as ``exp_floor`` (NumPy's ``exp(floor)``)."""
+    below ``floor`` of the largest count as ``exp_floor`` (NumPy's ``exp(floor)``); ``top`` (N,)
+    is work space. Component by component along the points, where the branches come in runs
+    (a component is far from the points of other times) and the divisions vectorise."""
     K, N = log_prob.shape
     for n in range(N):
-        top = log_prob[0, n]
-        for k in range(1, K):
+        top[n] = log_prob[0, n]
+    for k in range(1, K):
+        for n in range(N):
             v = log_prob[k, n]
-            if not v <= top:  # NaN propagates, as np.maximum
-                top = v
-        total = 0.0
-        for k in range(K):
-            v = log_prob[k, n] - top
+            if not v <= top[n]:  # NaN propagates, as np.maximum
+                top[n] = v
+    total = log_norm  # the sums over the components, in NumPy's order, until the last pass
+    for k in range(K):
+        for n in range(N):
+            v = log_prob[k, n] - top[n]
             if v == 0.0:
                 e = 1.0
             elif v < floor:
@@ -38,10 +42,13 @@ def normalize(log_prob, floor, exp_floor, log_norm):
             else:
                 e = np.exp(v)
             log_prob[k, n] = e
-            total += e
-        for k in range(K):
-            log_prob[k, n] /= total
-        log_norm[n] = np.log(total) + top
+            total[n] = e if k == 0 else total[n] + e
+    for k in range(K):
+        for n in range(N):
+            log_prob[k, n] /= total[n]
+    for n in range(N):
+        # The others below half an ulp of the largest: log 1 = 0.
+        log_norm[n] = top[n] if total[n] == 1.0 else np.log(total[n]) + top[n]
 
 
 @jit
@@ -144,9 +151,10 @@ def coefficients(weights, A, gather, constant, regular_bound, coef, L, W):
 
 
 @jit
-def iterate(phi, coef, gather, reg, constants, log_prob, log_norm, sums, weights, A, L, W):
+def iterate(phi, coef, gather, reg, constants, log_prob, log_norm, top, sums, weights, A, L, W):
     """One EM iteration: the E-step with ``coef`` (K, C), the M-step into ``weights`` and ``A``,
-    the next coefficients into ``coef``; ``log_norm`` (N,) the points' log-likelihoods.
+    the next coefficients into ``coef``; ``log_norm`` (N,) the points' log-likelihoods; ``top``
+    (N,), ``sums`` (K, C), ``L`` and ``W`` (E, E) work space.
 
     ``constants``: the clip of the log-responsibilities and its exp, the number of points, the
     count floor, the smallest count, the determinant bound and the log-density's constant.
@@ -163,7 +171,7 @@ def iterate(phi, coef, gather, reg, constants, log_prob, log_norm, sums, weights
         constants[6],
     )
     np.dot(coef, phi, log_prob)  # BLAS, as the NumPy E-step's products
-    normalize(log_prob, floor, exp_floor, log_norm)
+    normalize(log_prob, floor, exp_floor, log_norm, top)
     np.dot(log_prob, phi.T, sums)
     if not maximize(sums, gather, reg, n_points, count_floor, min_count, bound, weights, A):
         return False
