@@ -12,13 +12,21 @@ eliminated exactly, once, through the Cholesky factor ``L`` of the summed Euclid
 (:func:`eliminate_euclidean`), and the orientation iterates alone on a 3-vector residual.
 """
 
+import math
+
 import numpy as np
 
+from . import _compiled
 from . import _manifold_soa as S
+from .manifold import FRECHET_TOL
 
 _MAX_ITER = 20
 # Steps (radians) above which the product's Newton matrix is rebuilt at the next iterate.
 _REBUILD = 1e-2
+_NOT_SPD = (
+    "a product precision matrix is not symmetric positive definite; increase "
+    "reg_covar, or check for duplicated or constant features."
+)
 
 
 def _soa(x, lead, tail=()):
@@ -79,7 +87,13 @@ def product_soa(me, mq, L_ee, L_eo, L_oo, return_cov=True):
     answer); later ones are Newton's, on the exact Jacobian of the residual
     (:func:`newton_jacobian`: quadratic convergence where Gauss-Newton's rate is ~1e-2), the
     matrix kept once the steps are small.
+
+    Where the compiled kernels run (:mod:`sklearn_tpgmr._compiled.pose_product`), each cell
+    iterates on its own under the same rule; this NumPy path is their twin.
     """
+    kernels = _compiled.load("pose_product")
+    if kernels is not None:
+        return _product_compiled(kernels, me, mq, L_ee, L_eo, L_oo, return_cov)
     el = eliminate_euclidean(me, L_ee, L_eo, L_oo)
     # Start at the factor with the most precise orientation (weighted): the product is near it,
     # and from a factor far from the answer (up to half a turn) Gauss-Newton can stall elsewhere.
@@ -119,6 +133,36 @@ def product_soa(me, mq, L_ee, L_eo, L_oo, return_cov=True):
     return mu_e, mu, 0.5 * (cov + np.swapaxes(cov, 0, 1))
 
 
+def _product_compiled(kernels, me, mq, L_ee, L_eo, L_oo, return_cov):
+    """:func:`product_soa` by the compiled kernel: each input flattened over its own batch axes
+    (broadcast copies dropped) and indexed per cell, so that nothing broadcast is copied."""
+    a = me.shape[0]
+    inputs = [(me, 2), (mq, 2), (L_ee, 3), (L_eo, 3), (L_oo, 3)]  # (array, first batch axis)
+    batch = np.broadcast_shapes(*(x.shape[k:] for x, k in inputs))
+    n_cells = math.prod(batch)
+    index = np.empty((5, n_cells), dtype=np.int64)
+    flat = []
+    for i, (x, k) in enumerate(inputs):
+        x = x[tuple(_broadcast_cut(x, k))]
+        flat.append(np.ascontiguousarray(x, dtype=float).reshape(x.shape[:k] + (-1,)))
+        index[i].reshape(batch)[...] = np.arange(flat[-1].shape[-1]).reshape(x.shape[k:])
+    out_e, out_q = np.empty((a, n_cells)), np.empty((4, n_cells))
+    cov = np.empty((a + 3, a + 3, n_cells if return_cov else 0))
+    if not kernels.product_cells(*flat, index, FRECHET_TOL, _MAX_ITER, _REBUILD, out_e, out_q, cov):
+        raise ValueError(_NOT_SPD)
+    return (
+        out_e.reshape((a,) + batch),
+        out_q.reshape((4,) + batch),
+        cov.reshape((a + 3, a + 3) + batch) if return_cov else None,
+    )
+
+
+def _broadcast_cut(x, first):
+    """Slices of ``x`` keeping one entry of each broadcast (stride 0) axis from ``first`` on."""
+    for axis, (n, stride) in enumerate(zip(x.shape, x.strides, strict=True)):
+        yield slice(0, 1) if axis >= first and n > 1 and stride == 0 else slice(None)
+
+
 def _cholesky(M):
     """Lower Cholesky factors ``L[i][j]`` (``j <= i``) of SPD matrices ``(d, d, ...)``."""
     d = M.shape[0]
@@ -127,10 +171,7 @@ def _cholesky(M):
     for j in range(d):
         pivot = M[j, j] - sum(L[j][k] * L[j][k] for k in range(j))
         if not pivot.min() > 0:  # NaN fails too
-            raise ValueError(
-                "a product precision matrix is not symmetric positive definite; increase "
-                "reg_covar, or check for duplicated or constant features."
-            )
+            raise ValueError(_NOT_SPD)
         L[j][j] = np.sqrt(pivot)
         inv[j] = 1.0 / L[j][j]
         for i in range(j + 1, d):

@@ -1,0 +1,144 @@
+"""The compiled product of pose Gaussians (``sklearn_tpgmr._compiled.pose_product``) against its
+NumPy twin (``_manifold_product.product_soa`` with ``SKLEARN_TPGMR_NUMBA=0``) and against the
+per-cell Gauss-Newton of ``benchmarks/reference_pose.pose_product``."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from benchmarks.reference_pose import pose_product
+from sklearn_tpgmr import TPGMR, AlphaTPGMR, _compiled
+from sklearn_tpgmr._manifold_product import manifold_product, product_soa
+from sklearn_tpgmr.datasets import make_pick
+from sklearn_tpgmr.manifold import geodesic_angle
+
+pytest.importorskip("numba", reason="numba (the speed extra) is not installed")
+
+
+@pytest.fixture(autouse=True)
+def _kernels_on(monkeypatch):
+    monkeypatch.delenv(_compiled.ENV, raising=False)
+
+
+def _numpy(monkeypatch, function, *args, **kwargs):
+    """``function`` on the NumPy paths."""
+    with monkeypatch.context() as m:
+        m.setenv(_compiled.ENV, "0")
+        return function(*args, **kwargs)
+
+
+def _factors(rng, n_cells, n_frames, a):
+    """Factors around half a turn (half the cells) or anywhere, either sign, zero weights on
+    some factors, position-orientation coupling."""
+    half = (n_cells + 1) // 2
+    centre = Rotation.from_rotvec(
+        np.r_[np.tile([0.0, np.pi - 1e-3, 0.0], (half, 1)), rng.normal(size=(n_cells - half, 3))]
+    )
+    quats = np.stack(
+        [
+            (centre * Rotation.from_rotvec(0.3 * rng.normal(size=(n_cells, 3)))).as_quat()
+            for _ in range(n_frames)
+        ],
+        axis=1,
+    ) * rng.choice([-1.0, 1.0], size=(n_cells, n_frames, 1))
+    means_e = rng.normal(size=(n_cells, n_frames, a))
+    X = rng.normal(scale=0.4, size=(n_cells, n_frames, a + 3, a + 3))
+    prec = np.linalg.inv(X @ np.swapaxes(X, -1, -2) + 0.05 * np.eye(a + 3))
+    weights = rng.uniform(0.3, 2.0, size=(n_cells, n_frames))
+    weights[::3, rng.integers(n_frames)] = 0.0  # a frame with no say in every third cell
+    return means_e, quats, prec, weights
+
+
+@pytest.mark.parametrize("n_cells", [1, 37])
+@pytest.mark.parametrize("n_frames", [2, 3])
+@pytest.mark.parametrize("a", [1, 3, 4])
+def test_kernel_equals_the_numpy_twin_and_the_per_cell_reference(monkeypatch, a, n_frames, n_cells):
+    rng = np.random.default_rng(100 * a + 10 * n_frames + n_cells)
+    means_e, quats, prec, weights = _factors(rng, n_cells, n_frames, a)
+    mu_e, mu_q, cov = manifold_product(means_e, quats, prec, weights)
+    np_e, np_q, np_cov = _numpy(monkeypatch, manifold_product, means_e, quats, prec, weights)
+    # The same iteration (every cell until the batch's largest step is small): rounding apart
+    # (measured: 1.4e-15).
+    assert np.abs(mu_e - np_e).max() < 1e-12 * max(1.0, np.abs(np_e).max())
+    assert np.abs(mu_q - np_q).max() < 1e-12
+    assert np.abs(cov - np_cov).max() < 1e-12 * np.abs(np_cov).max()
+    np.testing.assert_allclose(np.linalg.norm(mu_q, axis=-1), 1.0, rtol=0, atol=1e-14)
+    ref_e, ref_q, ref_cov = pose_product(means_e, quats, prec, weights)
+    # The reference stops on its own steps at 1e-12 rad; slow cells then lie ~1e-11 away.
+    assert np.abs(mu_e - ref_e).max() < 1e-10
+    assert geodesic_angle(mu_q, ref_q).max() < 1e-10
+    assert np.abs(cov - ref_cov).max() < 1e-10 * np.abs(ref_cov).max()
+    e2, q2, none = manifold_product(means_e, quats, prec, weights, return_cov=False)
+    assert none is None and np.array_equal(e2, mu_e) and np.array_equal(q2, mu_q)
+
+
+def test_the_sign_of_a_factor_changes_nothing():
+    rng = np.random.default_rng(5)
+    means_e, quats, prec, weights = _factors(rng, 20, 3, 4)
+    signs = rng.choice([-1.0, 1.0], size=quats.shape[:2] + (1,))
+    mu_e, mu_q, cov = manifold_product(means_e, quats, prec, weights)
+    e2, q2, cov2 = manifold_product(means_e, signs * quats, prec, weights)
+    assert np.abs(e2 - mu_e).max() < 1e-13 and np.abs(cov2 - cov).max() < 1e-12
+    assert geodesic_angle(q2, mu_q).max() < 1e-13
+
+
+def test_broadcast_entries_first_inputs_as_the_fusions_pass_them(monkeypatch):
+    """Static orientation precisions ``(3, 3, P, 1, T)`` (the "gmr" fusion's), a mean broadcast
+    with stride 0 over the queries and precision blocks sliced from one array: the kernel reads
+    them in place, with the twin's results."""
+    rng = np.random.default_rng(6)
+    a, P, Q, T = 4, 2, 3, 5
+    means_e, quats, prec, _ = _factors(rng, Q * T, P, a)
+    prec_T = prec[:T]  # per step, shared by the queries
+    L = np.moveaxis(np.broadcast_to(prec_T, (Q, T, P, a + 3, a + 3)), (0, 1, 2), (-2, -1, -3))
+    L = np.ascontiguousarray(L) * rng.uniform(0.5, 1.5, size=(P, Q, T))
+    L_oo = np.ascontiguousarray(np.moveaxis(prec_T[..., a:, a:], (0, 1), (-1, -2)))[..., None, :]
+    me = np.broadcast_to(np.moveaxis(means_e[:T], (0, 1), (-1, -2))[:, :, None], (a, P, Q, T))
+    mq = np.ascontiguousarray(np.moveaxis(quats.reshape(Q, T, P, 4), (0, 1, 2), (2, 3, 1)))
+    args = (me, mq, L[:a, :a], L[:a, a:], L_oo)
+    assert me.strides[2] == 0 and L_oo.shape == (3, 3, P, 1, T)
+    for return_cov in (True, False):
+        out = product_soa(*args, return_cov=return_cov)
+        twin = _numpy(monkeypatch, product_soa, *args, return_cov=return_cov)
+        assert out[0].shape == (a, Q, T) and out[1].shape == (4, Q, T)
+        assert np.abs(out[0] - twin[0]).max() < 1e-12 and np.abs(out[1] - twin[1]).max() < 1e-12
+        if return_cov:
+            assert out[2].shape == (a + 3, a + 3, Q, T)
+            assert np.abs(out[2] - twin[2]).max() < 1e-12 * np.abs(twin[2]).max()
+        else:
+            assert out[2] is None and twin[2] is None
+
+
+def test_a_singular_euclidean_precision_raises_as_in_the_twin(monkeypatch):
+    rng = np.random.default_rng(7)
+    means_e, quats, prec, weights = _factors(rng, 6, 2, 3)
+    weights[4] = 0.0  # cell 4: no precision at all
+    with pytest.raises(ValueError, match="not symmetric positive definite"):
+        manifold_product(means_e, quats, prec, weights)
+    with pytest.raises(ValueError, match="not symmetric positive definite"):
+        _numpy(monkeypatch, manifold_product, means_e, quats, prec, weights)
+
+
+@pytest.fixture(scope="module")
+def pick():
+    return make_pick(n_demos=6, n_steps=40, random_state=0)
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        TPGMR(n_components=3, orientation=3),
+        TPGMR(n_components=3, orientation=3, fusion="gmr"),
+        AlphaTPGMR(n_components=3, orientation=3, gamma=-3.0, smoothing_window=5),
+        AlphaTPGMR(n_components=3, orientation=3, fusion="gmr", smoothing_window=5),
+    ],
+    ids=["tpgmr-product", "tpgmr-gmr", "alpha-product", "alpha-gmr"],
+)
+@pytest.mark.parametrize("n_queries", [1, 9])
+def test_pose_predictions_with_kernels_equal_the_numpy_ones(monkeypatch, pick, model, n_queries):
+    queries = make_pick(n_demos=n_queries, random_state=4).frames
+    model.fit(pick.X, pick.frames)
+    y, cov = model.predict(queries, return_cov=True)
+    y0, cov0 = _numpy(monkeypatch, model.predict, queries, return_cov=True)
+    assert np.abs(y - y0).max() < 1e-12 * max(1.0, np.abs(y0).max())
+    assert np.abs(cov - cov0).max() < 1e-12 * np.abs(cov0).max()
