@@ -15,7 +15,7 @@ with fewer, larger calls (``ReproductionMixin._reproduce`` takes it when the que
 
 Where the compiled kernels run (``_compiled.few_queries``), :func:`reproduce_compiled` does it
 all in one call, and also for frames or weights that change at every step (αTP-GMR's
-relevance), the twin there of ``_fusion``'s per-step path.
+relevance; the twin there of ``_fusion``'s per-step path) and for ``fusion="gmr"``.
 """
 
 import functools
@@ -120,21 +120,26 @@ def reproduce(state, B, c, weights, return_cov):
     return _static_moments(coef, x, cov, state["basis"], return_cov)
 
 
-def reproduce_compiled(kernels, state, B, b, weights, return_cov):
+def reproduce_compiled(kernels, fusion, state, B, b, weights, return_cov):
     """:func:`reproduce` by the compiled kernels ``kernels`` (``_compiled.few_queries``), for
-    frames of inverse matrices ``B`` and translations ``b``, ``(Q, P, ...)`` or per step
-    ``(Q, S, P, ...)``, and weights ``(S_w, P)`` or None; None when a fused precision is not
-    positive definite."""
+    ``fusion`` ("product" or "gmr"), frames of inverse matrices ``B`` and translations ``b``,
+    ``(Q, P, ...)`` or per step ``(Q, S, P, ...)``, and weights ``(S_w, P)`` or None; None when
+    a fused precision is not positive definite."""
     if b.ndim == 3:  # static frames: one step
         B, b = B[:, None], b[:, None]
     Q, S, P, d = b.shape
     # Writeable, C-contiguous arrays throughout: one compiled signature for every call.
     weights = np.ones((1, P)) if weights is None else np.ascontiguousarray(weights)
-    basis = state["basis"]
-    mean = np.empty((Q, basis.shape[1], d))
-    cov = np.empty((Q, basis.shape[1], d, d) if return_cov else (0, 0, 0, 0))
-    kernel = kernels.static_product if S == weights.shape[0] == 1 else kernels.per_step_product
     B, b = np.ascontiguousarray(B), np.ascontiguousarray(b)
-    if not kernel(state["blocks"], B, b, weights, state["log_weights"], basis, mean, cov):
+    T = state["table" if fusion == "gmr" else "basis"].shape[-1]
+    mean = np.empty((Q, T, d))
+    cov = np.empty((Q, T, d, d) if return_cov else (0, 0, 0, 0))
+    if fusion == "gmr":
+        done = kernels.gmr_product(state["table"], B, b, weights, mean, cov)
+    else:
+        kernel = kernels.static_product if S == weights.shape[0] == 1 else kernels.per_step_product
+        args = (state["blocks"], B, b, weights, state["log_weights"], state["basis"])
+        done = kernel(*args, mean, cov)
+    if not done:
         return None
     return mean, (cov if return_cov else None)

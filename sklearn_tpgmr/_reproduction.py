@@ -65,12 +65,13 @@ class ReproductionMixin:
         kernel = self._kernel()
         state = self._reproduction_state(times)
         Q = frames.shape[0]
-        if Q <= _FEW_QUERIES and self.fusion == "product" and self.orientation is None:
+        if Q <= _FEW_QUERIES and self.orientation is None:
             kernels = _compiled.load("few_queries")
             if kernels is not None:
                 B = inverse_frames(frames)[0] if inverse is None else inverse[0]
                 b = frames[..., :-1, -1]
-                out = _few_queries.reproduce_compiled(kernels, state, B, b, weights, return_cov)
+                args = (kernels, self.fusion, state, B, b, weights, return_cov)
+                out = _few_queries.reproduce_compiled(*args)
                 if out is not None:
                     return out
         if self._few_queries(frames, weights):

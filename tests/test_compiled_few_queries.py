@@ -50,12 +50,16 @@ def _demos(d, P, n_steps=21):
     return X, F, np.linspace(0.0, 1.0, n_steps)
 
 
+FUSIONS = ["product", "gmr"]
+
+
 @pytest.mark.parametrize(("d", "P", "K"), [(2, 2, 3), (3, 3, 5), (2, 3, 1), (3, 2, 4)])
 @pytest.mark.parametrize("n_queries", [1, 3])
-def test_alpha_tpgmr_few_queries_match_the_reference(monkeypatch, d, P, K, n_queries):
-    # Weights per step (relevance α): the per-step kernel.
+@pytest.mark.parametrize("fusion", FUSIONS)
+def test_alpha_tpgmr_few_queries_match_the_reference(monkeypatch, d, P, K, n_queries, fusion):
+    # Weights per step (relevance α): the per-step kernels.
     X, F, times = _demos(d, P)
-    kw = {"gamma": -0.6, "smoothing_window": 3}
+    kw = {"gamma": -0.6, "smoothing_window": 3, "fusion": fusion}
     model = AlphaTPGMR(n_components=K, **kw).fit(X, F)
     ref = R.fit_alpha_tpgmr(X, F, times, n_components=K, **kw)
     queries = random_frames(np.random.default_rng(d * P + n_queries), (n_queries, P), d)
@@ -72,10 +76,11 @@ def test_alpha_tpgmr_few_queries_match_the_reference(monkeypatch, d, P, K, n_que
 
 
 @pytest.mark.parametrize(("d", "P", "K"), [(2, 3, 3), (3, 2, 5)])
-def test_moving_frames_and_weights_per_step_match_the_reference(monkeypatch, d, P, K):
+@pytest.mark.parametrize("fusion", FUSIONS)
+def test_moving_frames_and_weights_match_the_reference(monkeypatch, d, P, K, fusion):
     X, F, times = _demos(d, P)
-    model = TPGMR(n_components=K).fit(X, F)
-    ref = R.fit_tpgmr(X, F, times, n_components=K)
+    model = TPGMR(n_components=K, fusion=fusion).fit(X, F)
+    ref = R.fit_tpgmr(X, F, times, n_components=K, fusion=fusion)
     rng = np.random.default_rng(7)
     moving = random_frames(rng, (2, times.size, P), d)
     weights = rng.uniform(0.0, 2.0, (P, times.size))
@@ -86,6 +91,8 @@ def test_moving_frames_and_weights_per_step_match_the_reference(monkeypatch, d, 
         (moving[:, :1], weights, step_weights),  # moving frames of one step, weights per step
         (moving[:, 0], weights, step_weights),  # static frames, weights per step
         (moving, weights, step_weights),
+        (moving[:, 0], weights[:, 0], step_weights[0]),  # static frames and weights
+        (moving[:1, 0], [1.0] + [0.0] * (P - 1), [P] + [0.0] * (P - 1)),  # one frame alone
     ):
         mean, cov = model.predict(frames, frame_weights=w, return_cov=True)
         ref_frames = frames[:, 0] if frames.ndim == 5 and frames.shape[1] == 1 else frames
@@ -96,7 +103,7 @@ def test_moving_frames_and_weights_per_step_match_the_reference(monkeypatch, d, 
         _close_to_twin((mean, cov), twin)
 
 
-@pytest.mark.parametrize("fusion", ["product", "gmr"])
+@pytest.mark.parametrize("fusion", FUSIONS)
 def test_kernels_on_and_off_agree_on_data02(monkeypatch, data02, fusion):
     X, F = data02.X, data02.frames
     queries = random_frames(np.random.default_rng(3), (_reproduction._FEW_QUERIES, F.shape[1]), 2)
@@ -120,9 +127,9 @@ def test_predict_takes_the_compiled_path_exactly_when_it_applies(monkeypatch):
     calls = []
     reproduce = _few_queries.reproduce_compiled
 
-    def spy(kernels, state, B, b, weights, return_cov):
+    def spy(kernels, fusion, state, B, b, weights, return_cov):
         calls.append(b.shape[:-1])
-        return reproduce(kernels, state, B, b, weights, return_cov)
+        return reproduce(kernels, fusion, state, B, b, weights, return_cov)
 
     monkeypatch.setattr(_few_queries, "reproduce_compiled", spy)
     rng = np.random.default_rng(0)
@@ -132,33 +139,36 @@ def test_predict_takes_the_compiled_path_exactly_when_it_applies(monkeypatch):
     model.predict(few, frame_weights=[1.0, 3.0])
     model.predict(moving)
     alpha.predict(few[:2])
-    assert calls == [(1, 2), (4, 2), (1, times.size, 2), (2, 2)]
+    gmr.predict(few[:3])
+    assert calls == [(1, 2), (4, 2), (1, times.size, 2), (2, 2), (3, 2)]
     model.predict(random_frames(rng, (_reproduction._FEW_QUERIES + 1, 2), 2))  # too many
-    gmr.predict(few[:1])  # the other fusion order
     monkeypatch.setenv(_compiled.ENV, "0")
     model.predict(few[:1])  # switched off
-    assert len(calls) == 4
+    assert len(calls) == 5
 
 
 def test_one_compiled_signature_serves_every_call():
     kernels = _compiled.load("few_queries")
     for d, P in ((2, 2), (3, 3)):
         X, F, _ = _demos(d, P)
-        model = TPGMR(n_components=3).fit(X, F)
-        alpha = AlphaTPGMR(n_components=3, gamma=-0.5, smoothing_window=3).fit(X, F)
         query = random_frames(np.random.default_rng(d), (1, P), d)
-        for return_cov in (False, True):
-            model.predict(query, return_cov=return_cov)
-            model.predict(query, frame_weights=np.arange(1.0, P + 1), return_cov=return_cov)
-            model.predict(np.asfortranarray(query), return_cov=return_cov)
-            alpha.predict(query, return_cov=return_cov)
+        for fusion in FUSIONS:
+            model = TPGMR(n_components=3, fusion=fusion).fit(X, F)
+            alpha = AlphaTPGMR(n_components=3, gamma=-0.5, fusion=fusion).fit(X, F)
+            for return_cov in (False, True):
+                model.predict(query, return_cov=return_cov)
+                model.predict(query, frame_weights=np.arange(1.0, P + 1), return_cov=return_cov)
+                model.predict(np.asfortranarray(query), return_cov=return_cov)
+                model.predict(query.tolist(), return_cov=return_cov)
+                alpha.predict(query, return_cov=return_cov)
     assert len(kernels.static_product.signatures) == 1
     assert len(kernels.per_step_product.signatures) == 1
+    assert len(kernels.gmr_product.signatures) == 1
     assert len(_compiled.load("frame_check").planar_checked_inverse.signatures) == 1
 
 
 @pytest.mark.parametrize("cls", [TPGMR, AlphaTPGMR])
-def test_a_precision_that_is_not_positive_definite_gives_the_numpy_verdict(cls):
+def test_a_product_precision_not_positive_definite_gives_the_numpy_verdict(cls):
     X, F, _ = _demos(2, 2)
     model = cls(n_components=3, **({"gamma": -0.5} if cls is AlphaTPGMR else {})).fit(X, F)
     query = random_frames(np.random.default_rng(1), (1, 2), 2)
@@ -175,6 +185,21 @@ def test_a_precision_that_is_not_positive_definite_gives_the_numpy_verdict(cls):
     assert not kernel(
         blocks, B, b, weights, state["log_weights"], state["basis"], mean, np.empty((0, 0, 0, 0))
     )
+    with pytest.raises(ValueError, match="product precision matrix is not symmetric positive"):
+        model.predict(query)
+
+
+def test_a_gmr_precision_not_positive_definite_gives_the_numpy_verdict():
+    X, F, _ = _demos(2, 2)
+    model = TPGMR(n_components=3, fusion="gmr").fit(X, F)
+    query = random_frames(np.random.default_rng(1), (1, 2), 2)
+    table = model._reproduction_["table"].copy()
+    table[:, :4] *= -1.0  # the frames' GMR precisions negated
+    model._reproduction_ = {**model._reproduction_, "table": table}
+    B = np.linalg.inv(query[..., :2, :2])[:, None]
+    b = np.ascontiguousarray(query[:, None, :, :2, 2])
+    kernel = _compiled.load("few_queries").gmr_product
+    assert not kernel(table, B, b, np.ones((1, 2)), np.empty((1, 21, 2)), np.empty((0, 0, 0, 0)))
     with pytest.raises(ValueError, match="product precision matrix is not symmetric positive"):
         model.predict(query)
 
@@ -234,6 +259,7 @@ def test_far_from_the_origin_the_compiled_path_keeps_its_digits():
     for model in (
         TPGMR(n_components=3).fit(X, F),
         AlphaTPGMR(n_components=3, gamma=-0.5).fit(X, F),
+        TPGMR(n_components=3, fusion="gmr").fit(X, F),
     ):
         mean, cov = model.predict(query, return_cov=True)
         far_mean, far_cov = model.predict(far, return_cov=True)

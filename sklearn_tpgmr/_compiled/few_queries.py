@@ -1,6 +1,6 @@
-"""A few queries of ``fusion="product"``, compiled: the twins of ``_few_queries`` (static
+"""A few queries, compiled: for ``fusion="product"`` the twins of ``_few_queries`` (static
 frames and weights) and of ``_fusion``'s per-step path (αTP-GMR's relevance, per-step frame
-weights, moving frames).
+weights, moving frames); for ``fusion="gmr"`` the twin of ``_fusion._fuse_gmr``.
 
 One query costs a few dozen NumPy calls on arrays of a few numbers; here it is one call. The
 arithmetic follows the NumPy twins (moved blocks ``H^T G R``, ``L D L^T`` factors of the fused
@@ -22,14 +22,14 @@ import numpy as np
 
 from . import jit
 
-__all__ = ["per_step_product", "static_product"]
+__all__ = ["gmr_product", "per_step_product", "static_product"]
 
 
 @jit
-def _moved(blocks, p, k, B, c, GR, out, lane):
-    """``out[:, :, lane] = H^T G R``: component ``k``'s block ``G = [Λ | η]`` in frame ``p``
-    moved by the frame inverse ``B``, ``c`` (``H = diag(B, 1)``, ``R = [[H, (c, 0)], [0, 1]]``);
-    ``GR`` is scratch ``(D, D + 1)``."""
+def _moved(blocks, p, k, B, c, weight, GR, out, lane):
+    """``out[:, :, lane] += weight * H^T G R``: component ``k``'s block ``G = [Λ | η]`` in
+    frame ``p`` moved by the frame inverse ``B``, ``c`` (``H = diag(B, 1)``,
+    ``R = [[H, (c, 0)], [0, 1]]``); ``GR`` is scratch ``(D, D + 1)``."""
     D = blocks.shape[2] - 1
     d = D - 1
     K = blocks.shape[1] // D
@@ -53,7 +53,7 @@ def _moved(blocks, p, k, B, c, GR, out, lane):
                     s += B[a, i] * GR[a, j]
             else:
                 s = GR[d, j]
-            out[i, j, lane] = s
+            out[i, j, lane] += weight * s
 
 
 @jit
@@ -145,19 +145,6 @@ def _ldl_inverse(L, inv_pivots, W, out):
 
 
 @jit
-def _time_marginal(F, x, bs):
-    """``[s, b] = [Λ_tt, η_t] - Λ_tx [v, u]`` in every lane, ``bs`` ``(2, n)``, from the fused
-    ``F = [Λ | η]`` ``(D, D + 1, n)`` and ``x = [v, u]`` ``(2, d, n)``."""
-    d, n = x.shape[1], x.shape[2]
-    for row in range(2):
-        for lane in range(n):
-            s = 0.0
-            for i in range(d):
-                s += F[i, d, lane] * x[row, i, lane]
-            bs[row, lane] = F[d, d + row, lane] - s
-
-
-@jit
 def _exp_shifted(log_r, e, total):
     """``e = exp(log_r - max_k log_r)`` ``(K, T)`` (unnormalised responsibilities) and their
     sums over components, ``total`` ``(T,)`` (here the maximum first)."""
@@ -178,14 +165,6 @@ def _exp_shifted(log_r, e, total):
 
 
 @jit
-def _accumulate(F, moved, weight, first):
-    """``F = weight * moved`` (``first``) or ``F += weight * moved``, entry by entry."""
-    flat, terms = F.reshape(-1), moved.reshape(-1)
-    for i in range(flat.size):
-        flat[i] = weight * terms[i] if first else flat[i] + weight * terms[i]
-
-
-@jit
 def _conditioning(F, L, LD, inv_pivots, x, bs):
     """Condition the fused ``F = [Λ | η]`` ``(D, D + 1, n)`` over ``[x, t]`` on time in every
     lane: ``x = [v, u]`` (the conditional means are ``u - v tc``) and the time marginals
@@ -195,7 +174,13 @@ def _conditioning(F, L, LD, inv_pivots, x, bs):
         return False
     _ldl_solve(L, inv_pivots, F[:d, d], x[0])
     _ldl_solve(L, inv_pivots, F[:d, d + 1], x[1])
-    _time_marginal(F, x, bs)
+    # [s, b] = [Λ_tt, η_t] - Λ_tx [v, u]
+    for row in range(2):
+        for lane in range(bs.shape[1]):
+            s = 0.0
+            for i in range(d):
+                s += F[i, d, lane] * x[row, i, lane]
+            bs[row, lane] = F[d, d + row, lane] - s
     for s in bs[0]:
         if not s > 0.0:
             return False
@@ -213,7 +198,7 @@ def static_product(blocks, B, b, weights, log_weights, basis, mean, cov):
     T = basis.shape[1]
     with_cov = cov.shape[0] > 0
     GR = np.empty((D, D + 1))
-    moved, F = np.empty((D, D + 1, K)), np.empty((D, D + 1, K))
+    F = np.empty((D, D + 1, K))
     L, LD, W = np.zeros((d, d, K)), np.zeros((d, d, K)), np.zeros((d, d, K))
     inv_pivots, x, bs = np.empty((d, K)), np.empty((2, d, K)), np.empty((2, K))
     cov_k = np.empty((d, d, K))
@@ -222,10 +207,10 @@ def static_product(blocks, B, b, weights, log_weights, basis, mean, cov):
     tc2, tc = basis[1], basis[2]
     for q in range(Q):
         _centred(B[q], b[q], origin, c)
+        F[:] = 0.0
         for p in range(P):
             for k in range(K):
-                _moved(blocks, p, k, B[q, 0, p], c[0, p], GR, moved, k)
-            _accumulate(F, moved, weights[0, p], p == 0)
+                _moved(blocks, p, k, B[q, 0, p], c[0, p], weights[0, p], GR, F, k)
         if not _conditioning(F, L, LD, inv_pivots, x, bs):
             return False
         if with_cov:
@@ -295,10 +280,11 @@ def per_step_product(blocks, B, b, weights, log_weights, basis, mean, cov):
     tc = basis[2]
     for q in range(Q):
         _centred(B[q], b[q], origin, c)
+        moved[:] = 0.0
         for p in range(P):
             for k in range(K):
                 for step in range(S):
-                    _moved(blocks, p, k, B[q, step, p], c[step, p], GR, moved[p, k], step)
+                    _moved(blocks, p, k, B[q, step, p], c[step, p], 1.0, GR, moved[p, k], step)
         for k in range(K):
             F[:] = 0.0
             for p in range(P):
@@ -349,4 +335,56 @@ def per_step_product(blocks, B, b, weights, log_weights, basis, mean, cov):
                         acc[t] += e[k, t] * (cov_k[k, i, j, t] + dev_i * dev_j)
                 for t in range(T):
                     cov[q, t, i, j] = cov[q, t, j, i] = acc[t]
+    return True
+
+
+@jit
+def gmr_product(table, B, b, weights, mean, cov):
+    """``fusion="gmr"`` (``_fusion._fuse_gmr``): at every step (the lanes) the weighted product
+    over frames of the frames' GMR outputs ``table`` ``(P, d * d + d, T)`` (``[vec(Π), Π m]``,
+    ``_fusion._frame_gmr``) moved by the frames (``[B^T Π B, B^T (Π m + Π c)]``); False when a
+    product precision is not SPD."""
+    Q, S, P, d = b.shape
+    T = table.shape[2]
+    with_cov = cov.shape[0] > 0
+    F = np.empty((d, d + 1, T))  # [Π' | n'] of the product
+    L, LD, W = np.zeros((d, d, T)), np.zeros((d, d, T)), np.zeros((d, d, T))
+    inv_pivots, x, cov_t = np.empty((d, T)), np.empty((d, T)), np.empty((d, d, T))
+    origin, c, info = np.empty((S, d)), np.empty((S, P, d)), np.empty(d)
+    for q in range(Q):
+        _centred(B[q], b[q], origin, c)
+        F[:] = 0.0
+        for p in range(P):
+            for t in range(T):
+                step = t if S > 1 else 0
+                w = weights[t if weights.shape[0] > 1 else 0, p]
+                Bp, cp = B[q, step, p], c[step, p]
+                for a in range(d):  # Π m + Π c
+                    s = table[p, d * d + a, t]
+                    for e in range(d):
+                        s += table[p, a * d + e, t] * cp[e]
+                    info[a] = s
+                for i in range(d):
+                    for j in range(i + 1):  # the lower triangle of B^T Π B
+                        s = 0.0
+                        for a in range(d):
+                            for e in range(d):
+                                s += Bp[a, i] * table[p, a * d + e, t] * Bp[e, j]
+                        F[i, j, t] += w * s
+                    s = 0.0
+                    for a in range(d):
+                        s += Bp[a, i] * info[a]
+                    F[i, d, t] += w * s
+        if not _ldl(F, L, LD, inv_pivots):
+            return False
+        _ldl_solve(L, inv_pivots, F[:, d], x)
+        for t in range(T):
+            for i in range(d):
+                mean[q, t, i] = x[i, t] + origin[t if S > 1 else 0, i]
+        if with_cov:
+            _ldl_inverse(L, inv_pivots, W, cov_t)
+            for t in range(T):
+                for i in range(d):
+                    for j in range(d):
+                        cov[q, t, i, j] = cov_t[i, j, t]
     return True
