@@ -134,12 +134,16 @@ def reproduce_compiled(kernels, fusion, state, B, b, weights, return_cov):
     T = state["table" if fusion == "gmr" else "basis"].shape[-1]
     mean = np.empty((Q, T, d))
     cov = np.empty((Q, T, d, d) if return_cov else (0, 0, 0, 0))
+    # (A model loaded from a file may hold its fitted arrays in another layout.)
     if fusion == "gmr":
-        done = kernels.gmr_product(state["table"], B, b, weights, mean, cov)
+        table = np.ascontiguousarray(state["table"])
+        done = kernels.gmr_product(table, B, b, weights, mean, cov)
     else:
         kernel = kernels.static_product if S == weights.shape[0] == 1 else kernels.per_step_product
-        args = (state["blocks"], B, b, weights, state["log_weights"], state["basis"])
-        done = kernel(*args, mean, cov)
+        blocks, log_weights, basis = (
+            np.ascontiguousarray(state[key]) for key in ("blocks", "log_weights", "basis")
+        )
+        done = kernel(blocks, B, b, weights, log_weights, basis, mean, cov)
     if not done:
         return None
     return mean, (cov if return_cov else None)
