@@ -17,30 +17,43 @@ from . import jit
 
 
 @jit
-def normalize(log_prob, floor, exp_floor, log_norm, top):
-    """Responsibilities over the components (overwriting ``log_prob`` (K, N)) and the
-    log-normalisers ``log_norm`` (N,), as :func:`~sklearn_tpgmr._em.normalize_log_prob`: terms
-    below ``floor`` of the largest count as ``exp_floor`` (NumPy's ``exp(floor)``); ``top`` (N,)
-    is work space. Component by component along the points, where the branches come in runs
-    (a component is far from the points of other times) and the divisions vectorise."""
+def component_max(log_prob, top):
+    """``top`` (N,): the largest of ``log_prob`` (K, N) over the components (NaN propagates, as
+    with np.maximum)."""
     K, N = log_prob.shape
     for n in range(N):
         top[n] = log_prob[0, n]
     for k in range(1, K):
         for n in range(N):
             v = log_prob[k, n]
-            if not v <= top[n]:  # NaN propagates, as np.maximum
+            if not v <= top[n]:
                 top[n] = v
+
+
+@jit
+def clipped_exp(v, floor, exp_floor):
+    """``exp(max(v, floor))`` of ``v <= 0``: 1 at 0 and ``exp_floor`` (NumPy's) below ``floor``
+    without calling exp."""
+    if v == 0.0:
+        return 1.0
+    if v < floor:
+        return exp_floor
+    return np.exp(v)
+
+
+@jit
+def normalize(log_prob, floor, exp_floor, log_norm, top):
+    """Responsibilities over the components (overwriting ``log_prob`` (K, N)) and the
+    log-normalisers ``log_norm`` (N,), as :func:`~sklearn_tpgmr._em.normalize_log_prob`: terms
+    below ``floor`` of the largest count as ``exp_floor``; ``top`` (N,) is work space. Component
+    by component along the points, where the branches come in runs (a component is far from the
+    points of other times) and the divisions vectorise."""
+    K, N = log_prob.shape
+    component_max(log_prob, top)
     total = log_norm  # the sums over the components, in NumPy's order, until the last pass
     for k in range(K):
         for n in range(N):
-            v = log_prob[k, n] - top[n]
-            if v == 0.0:
-                e = 1.0
-            elif v < floor:
-                e = exp_floor
-            else:
-                e = np.exp(v)
+            e = clipped_exp(log_prob[k, n] - top[n], floor, exp_floor)
             log_prob[k, n] = e
             total[n] = e if k == 0 else total[n] + e
     for k in range(K):
@@ -109,12 +122,47 @@ def maximize(sums, gather, reg, n_points, count_floor, min_count, regular_bound,
 
 
 @jit
+def correlation_determinant(M, L):
+    """The determinant of the correlation matrix of the covariance in the augmented matrix
+    ``M`` from its Cholesky factor ``L``: ``Π L_ii² / Σ_ii`` (``Σ_ii = M_ii - M_0i²``), in
+    :func:`~sklearn_tpgmr.mixture._clearly_regular`'s order."""
+    ratio = 1.0
+    for i in range(1, M.shape[0]):
+        root, centred = L[i, i], M[0, i]
+        ratio *= root * root / (M[i, i] - centred * centred)
+    return ratio
+
+
+@jit
+def frame_coefficients(W, gather, coef):
+    """One frame's log-density coefficients (:meth:`QuadraticDesign.coefficients`) from
+    ``W = L^{-1}`` (``A^{-1} = Wᵀ W``) into ``coef`` (C,) at the columns ``gather`` (E, E);
+    returns the frame's term of the constant column, ``-½ (A^{-1})_00``."""
+    E = W.shape[0]
+    ones = 0.0
+    for i in range(E):
+        for j in range(i, E):
+            s = 0.0
+            for m in range(j, E):
+                s += W[m, i] * W[m, j]
+            if i == 0 and j == 0:
+                ones = -0.5 * s
+            elif i == 0:
+                coef[gather[0, j]] = -s  # -Λμ
+            elif i == j:
+                coef[gather[i, i]] = -0.5 * s
+            else:
+                coef[gather[i, j]] = -s
+    return ones
+
+
+@jit
 def coefficients(weights, A, gather, constant, regular_bound, coef, L, W):
     """The next E-step's coefficients ``coef`` (K, C) (:meth:`QuadraticDesign.coefficients`)
     from priors and augmented matrices (K, P, E, E), through each matrix's Cholesky factor ``L``
-    and its inverse ``W`` (E, E work arrays): ``A^{-1} = Wᵀ W``. False when a factorisation
-    fails or a correlation matrix's determinant ``Π root² / diag`` is not above
-    ``regular_bound`` (then :func:`~sklearn_tpgmr.mixture._repair` decides)."""
+    and its inverse ``W`` (E, E work arrays). False when a factorisation fails or a correlation
+    matrix's determinant is not above ``regular_bound`` (then
+    :func:`~sklearn_tpgmr.mixture._repair` decides)."""
     K, P, E = A.shape[0], A.shape[1], A.shape[2]
     C = coef.shape[1]
     for k in range(K):
@@ -122,30 +170,12 @@ def coefficients(weights, A, gather, constant, regular_bound, coef, L, W):
         ones = 0.0
         for p in range(P):
             M = A[k, p]
-            if not cholesky_into(M, L):
+            if not cholesky_into(M, L) or not correlation_determinant(M, L) > regular_bound:
                 return False
-            ratio = 1.0
             for i in range(1, E):
-                root = L[i, i]
-                centred = M[0, i]
-                ratio *= root * root / (M[i, i] - centred * centred)
-                half_log_det += np.log(root)
-            if not ratio > regular_bound:
-                return False
+                half_log_det += np.log(L[i, i])
             lower_inverse_into(L, W)
-            for i in range(E):
-                for j in range(i, E):
-                    s = 0.0
-                    for m in range(j, E):
-                        s += W[m, i] * W[m, j]
-                    if i == 0 and j == 0:
-                        ones += -0.5 * s
-                    elif i == 0:
-                        coef[k, gather[p, 0, j]] = -s
-                    elif i == j:
-                        coef[k, gather[p, i, i]] = -0.5 * s
-                    else:
-                        coef[k, gather[p, i, j]] = -s
+            ones += frame_coefficients(W, gather[p], coef[k])
         coef[k, C - 1] = ones + (np.log(weights[k]) - half_log_det + constant)
     return True
 
