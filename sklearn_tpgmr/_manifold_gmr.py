@@ -7,6 +7,8 @@ time (:mod:`sklearn_tpgmr._pose_fusion`). Conventions are :mod:`sklearn_tpgmr._p
 covariances over ``[t, e, ω]``, body-frame rotation vectors last.
 """
 
+import math
+
 import numpy as np
 
 from . import _compiled
@@ -96,12 +98,16 @@ def gmr_soa(log_weights, me, mq, cov, times, return_cov=True):
 def _compiled_gmr(kernels, log_weights, me, mq, cov, times, return_cov):
     """:func:`gmr_soa` by the compiled kernel, on the batch flattened: ``(., K, N, S)``."""
     a, K, D = me.shape[0], me.shape[1], cov.shape[0]
-    batch = np.broadcast_shapes(me.shape[2:-1], mq.shape[2:-1], cov.shape[3:-1])
+    batch = me.shape[2:-1]
+    if not (mq.shape[2:-1] == cov.shape[3:-1] == batch):
+        batch = np.broadcast_shapes(batch, mq.shape[2:-1], cov.shape[3:-1])
     S = max(me.shape[-1], mq.shape[-1], cov.shape[-1])
-    N, T = int(np.prod(batch)), times.shape[0]
+    N, T = math.prod(batch), times.shape[0]
 
     def flat(x, head):
-        return np.ascontiguousarray(np.broadcast_to(x, head + batch + (S,)).reshape(head + (N, S)))
+        if x.shape != head + batch + (S,):
+            x = np.broadcast_to(x, head + batch + (S,))
+        return np.ascontiguousarray(x).reshape(head + (N, S))
 
     out_e, out_q = np.empty((N, T, a - 1)), np.empty((N, T, 4))
     out_cov = np.empty((N, T, D - 1, D - 1) if return_cov else (0, 0, 0, 0))

@@ -16,6 +16,8 @@ The ``"gmr"`` order (:class:`PoseGMRFusion`) regresses in each frame at fit time
 over frames; the ``"product"`` order is :mod:`sklearn_tpgmr._pose_product_fusion`'s.
 """
 
+import functools
+
 import numpy as np
 
 from . import _gaussian as G
@@ -57,7 +59,7 @@ class PoseGMRFusion:
             layout, weights, means_e, means_q, covariances, reg_covar, times
         )
         P, T, a = m_e.shape
-        lower = np.tril_indices(a)
+        lower = _lower(a)[0]
         return {
             "means_e": m_e,
             "means_q": m_q,
@@ -99,11 +101,11 @@ class PoseGMRFusion:
         # Λ'_ij = Σ_kl B_ki Λ_kl B_lj over the lower triangles (k >= l, i >= j) of both.
         kron = B[..., :, None, :, None] * B[..., None, :, None, :]  # [k, l, i, j] = B_ki B_lj
         kron = kron + np.swapaxes(kron, 2, 3)
-        lower = np.tril_indices(a)
+        lower, diagonal, full = _lower(a)
         kron = kron[..., lower[0], lower[1], :, :][..., lower[0], lower[1]]
-        kron[..., lower[0] == lower[1], :] *= 0.5  # Λ_kk counted once
+        kron[..., diagonal, :] *= 0.5  # Λ_kk counted once
         # Every entry of Λ' (both triangles) from the lower one of Λ: (Q, P, a a, T).
-        ee = np.swapaxes(kron, -1, -2)[..., _full_from_lower(a).ravel(), :] @ state["ee"]
+        ee = np.swapaxes(kron, -1, -2)[..., full, :] @ state["ee"]
         eo = np.swapaxes(B, -1, -2) @ state["eo"]  # (Q, P, a, 3 T)
         me = A @ state["me"] + b[..., None]  # (Q, P, a, T)
         mq = _left_matrix(qA) @ state["mq"]  # (Q, P, 4, T)
@@ -130,16 +132,28 @@ class PoseGMRFusion:
         )
 
 
-def _full_from_lower(a):
-    """Indices ``(a, a)`` of each entry of a symmetric matrix in its lower triangle's list."""
+@functools.cache
+def _lower(a):
+    """The lower triangle's indices of ``a x a`` matrices, which of them are on the diagonal,
+    and the position in that list of every entry ``(a a,)`` of a symmetric matrix (row by row);
+    read-only, built once per size (``np.tril_indices`` costs as much as a matrix product)."""
+    lower = np.tril_indices(a)
     index = np.zeros((a, a), dtype=int)
-    index[np.tril_indices(a)] = np.arange(a * (a + 1) // 2)
-    return np.maximum(index, index.T)
+    index[lower] = np.arange(a * (a + 1) // 2)
+    out = (lower[0], lower[1]), lower[0] == lower[1], np.maximum(index, index.T).ravel()
+    for x in (*out[0], *out[1:]):
+        x.flags.writeable = False
+    return out
 
 
 def _left_matrix(p):
-    """Matrices ``(..., 4, 4)`` of the left products ``q -> p ⊗ q`` (``(x, y, z, w)`` order)."""
-    return np.ascontiguousarray(np.moveaxis(S.left_matrix(np.moveaxis(p, -1, 0)), (0, 1), (-2, -1)))
+    """Matrices ``(..., 4, 4)`` of the left products ``q -> p ⊗ q`` (``(x, y, z, w)`` order):
+    :func:`~sklearn_tpgmr._manifold_soa.left_matrix`'s entries, quaternions last."""
+    return p[..., S._INDEX] * _LEFT_SIGN
+
+
+_LEFT_SIGN = S._LEFT_SIGN.astype(float)
+_LEFT_SIGN.flags.writeable = False
 
 
 def to_user(layout, mean_e, mean_q, cov):

@@ -17,8 +17,6 @@ the Gauss–Newton mean runs a small fixed number of vectorised iterations, neve
 
 import numpy as np
 
-from ._compat import canonical_quaternions
-
 __all__ = [
     "quat_multiply",
     "quat_inverse",
@@ -372,11 +370,19 @@ def continuous_sign(q, axis=-2):
     array([ 0.071,  0.021, -0.029, -0.079])
     """
     q = np.moveaxis(np.asarray(q, dtype=float), axis, 0)
-    first = canonical_sign(q[:1])
+    if q.shape[0] == 0:
+        return np.moveaxis(q.copy(), 0, axis)
+    # signs[0]: the first element's to canonical_sign; signs[t]: a flip where q_t · q_{t-1} < 0,
+    # so that the running product of the signs is each element's.
+    signs = np.empty(q.shape[:-1])
+    w = q[0, ..., 3]
+    if (w != 0).all():
+        signs[0] = np.copysign(1.0, w)
+    else:
+        signs[0] = np.where(np.einsum("...i,...i->...", canonical_sign(q[0]), q[0]) < 0, -1.0, 1.0)
     dots = np.einsum("t...i,t...i->t...", q[1:], q[:-1])
-    flips = np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)
-    start = np.where(np.einsum("...i,...i->...", first, q[:1]) < 0, -1.0, 1.0)
-    signs = np.concatenate([start, start * flips], axis=0)
+    np.copyto(signs[1:], np.where(dots < 0, -1.0, 1.0))
+    np.cumprod(signs, axis=0, out=signs)
     return np.moveaxis(q * signs[..., None], 0, axis)
 
 
@@ -431,15 +437,72 @@ def polar_rotation(A):
     >>> bool(np.allclose(q, R.as_quat()))      # w > 0 already for this rotation
     True
     """
-    from scipy.spatial.transform import Rotation
-
     A = np.asarray(A, dtype=float)
-    U, _, Vt = np.linalg.svd(A)
     if not (np.linalg.det(A) > 0).all():
         raise ValueError(
             "a frame's position block must have a positive determinant (a rotation times a "
             "scale) to rotate orientations; found a reflection or a singular matrix."
         )
-    R = U @ Vt
-    q = canonical_quaternions(Rotation.from_matrix(R.reshape(-1, 3, 3)))  # SciPy 1.10 too
-    return q.reshape(R.shape[:-2] + (4,))
+    G = np.swapaxes(A, -1, -2) @ A
+    if np.abs(G - np.eye(3)).max(initial=0.0) <= _ORTHONORMAL:
+        # The usual frame: a rotation up to rounding, A = R (I + E) with |E| <= 5e-9. One
+        # Newton-Schulz step A (3 I - AᵀA) / 2 = R (I - 3 E² / 2 + ...) is R to 4e-17, what
+        # the SVD's U Vᵀ gives at ten times the cost.
+        R = A @ (1.5 * np.eye(3) - 0.5 * G)
+    else:
+        U, _, Vt = np.linalg.svd(A)
+        R = U @ Vt
+    return _rotation_quaternions(R.reshape(-1, 3, 3)).reshape(A.shape[:-2] + (4,))
+
+
+# Below this max |AᵀA - I| a frame's position block is taken as a rotation (polar_rotation).
+_ORTHONORMAL = 1e-8
+
+# Shepperd's method, as scipy's Rotation.from_matrix: the quaternion from whichever of
+# [R00, R11, R22, trace] is largest (no cancellation), unnormalised. Each of the four candidates'
+# entries (rows 4 c .. 4 c + 3, x y z w) and the four decision values (rows 16..19) is linear in
+# f = [1, R00, R01, R02, R10, R11, R12, R20, R21, R22]: all of them one matrix product f @ Wᵀ.
+_SHEPPERD = np.array(
+    [
+        [1, 1, 0, 0, 0, -1, 0, 0, 0, -1],  # R00 largest: 1 + R00 - R11 - R22
+        [0, 0, 1, 0, 1, 0, 0, 0, 0, 0],  # R01 + R10
+        [0, 0, 0, 1, 0, 0, 0, 1, 0, 0],  # R02 + R20
+        [0, 0, 0, 0, 0, 0, -1, 0, 1, 0],  # R21 - R12
+        [0, 0, 1, 0, 1, 0, 0, 0, 0, 0],  # R11 largest: R01 + R10
+        [1, -1, 0, 0, 0, 1, 0, 0, 0, -1],  # 1 - R00 + R11 - R22
+        [0, 0, 0, 0, 0, 0, 1, 0, 1, 0],  # R12 + R21
+        [0, 0, 0, 1, 0, 0, 0, -1, 0, 0],  # R02 - R20
+        [0, 0, 0, 1, 0, 0, 0, 1, 0, 0],  # R22 largest: R02 + R20
+        [0, 0, 0, 0, 0, 0, 1, 0, 1, 0],  # R12 + R21
+        [1, -1, 0, 0, 0, -1, 0, 0, 0, 1],  # 1 - R00 - R11 + R22
+        [0, 0, -1, 0, 1, 0, 0, 0, 0, 0],  # R10 - R01
+        [0, 0, 0, 0, 0, 0, -1, 0, 1, 0],  # trace largest: R21 - R12
+        [0, 0, 0, 1, 0, 0, 0, -1, 0, 0],  # R02 - R20
+        [0, 0, -1, 0, 1, 0, 0, 0, 0, 0],  # R10 - R01
+        [1, 1, 0, 0, 0, 1, 0, 0, 0, 1],  # 1 + trace
+        [0, 1, 0, 0, 0, 0, 0, 0, 0, 0],  # decision: R00
+        [0, 0, 0, 0, 0, 1, 0, 0, 0, 0],  # R11
+        [0, 0, 0, 0, 0, 0, 0, 0, 0, 1],  # R22
+        [0, 1, 0, 0, 0, 1, 0, 0, 0, 1],  # trace
+    ],
+    dtype=float,
+).T
+_SHEPPERD.flags.writeable = False
+
+
+def _rotation_quaternions(R):
+    """Unit quaternions ``(n, 4)`` (``w >= 0``, :func:`canonical_sign`'s representative) of
+    rotation matrices ``R`` ``(n, 3, 3)``, by Shepperd's method (``_SHEPPERD``): what
+    ``Rotation.from_matrix(R).as_quat(canonical=True)`` gives, in a handful of array calls."""
+    n = R.shape[0]
+    f = np.empty((n, 10))
+    f[:, 0] = 1.0
+    f[:, 1:] = R.reshape(n, 9)
+    out = f @ _SHEPPERD
+    q = out[:, :16].reshape(n, 4, 4)[np.arange(n), np.argmax(out[:, 16:], axis=1)]
+    q /= np.sqrt(np.einsum("ni,ni->n", q, q))[:, None]
+    w = q[:, 3]
+    if not (w != 0).all():
+        return canonical_sign(q)
+    q *= np.copysign(1.0, w)[:, None]
+    return q

@@ -185,3 +185,55 @@ def test_components_first_frechet_mean_is_the_written_out_gauss_newton():
         rots = Rotation.from_quat(q[:, b])
         ref = frechet(rots, w[:, b], rots[int(np.argmax(w[:, b]))]).as_quat()
         assert geodesic_angle(mean[b], ref) < 1e-12
+
+
+def _scipy_polar_quaternions(A):
+    """The polar factors' quaternions by an SVD and scipy, ``w >= 0`` (scipy's canonical)."""
+    U, _, Vt = np.linalg.svd(A)
+    q = Rotation.from_matrix((U @ Vt).reshape(-1, 3, 3)).as_quat()
+    order = q[:, [3, 0, 1, 2]]
+    first = order[np.arange(len(q)), np.argmax(order != 0, axis=1)]
+    return (q * np.where(first < 0, -1.0, 1.0)[:, None]).reshape(A.shape[:-2] + (4,))
+
+
+def test_polar_rotation_of_rotations_and_nearly_orthonormal_matrices_is_the_svds():
+    """Rotations (random, near and at half turns, w exactly 0), the same perturbed by up to 1e-9
+    (one Newton-Schulz step, no SVD), and a batch with one scaled matrix (the SVD for all):
+    the quaternions of the SVD's polar factors by scipy, to 1e-14."""
+    rng = np.random.default_rng(21)
+    half = np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])
+    near = Rotation.from_rotvec((np.pi - 1e-7) * np.eye(3)).as_matrix()
+    R = np.concatenate([Rotation.random(40, random_state=rng).as_matrix(), half, near])
+    for A in (R, R + 1e-9 * rng.normal(size=R.shape)):
+        q = polar_rotation(A)
+        assert np.abs(q - _scipy_polar_quaternions(A)).max() < 1e-14
+    assert np.array_equal(polar_rotation(np.stack(half)), np.eye(4)[:3])  # x, y or z = 1
+    scaled = R.copy()
+    scaled[3] *= [1.0, 2.0, 0.5]
+    assert np.abs(polar_rotation(scaled) - _scipy_polar_quaternions(scaled)).max() < 1e-14
+    with pytest.raises(ValueError, match="positive determinant"):
+        polar_rotation(np.diag([1.0, 1.0, -1.0]))  # orthonormal, but a reflection
+
+
+def test_continuous_sign_is_the_written_out_sequence():
+    """Along any axis: the first element with w >= 0 (w == 0: the first non-zero of x, y, z
+    positive), each later one on its predecessor's side; a written-out loop."""
+    rng = np.random.default_rng(22)
+    q = rng.normal(size=(3, 7, 2, 4))
+    q[0, 0, 0, 3] = 0.0  # w == 0 starts a sequence along axes 1 and 0
+    q[1, 0, 1] = [0.0, -0.6, 0.0, 0.0]
+    for axis in (0, 1, -2):
+        seq = np.moveaxis(q, axis, 0)
+        expected = seq.copy()
+        for index in np.ndindex(seq.shape[1:-1]):
+            prev = None
+            for t in range(seq.shape[0]):
+                x = seq[(t,) + index]
+                if prev is None:
+                    lead = x[3] if x[3] != 0 else next((v for v in x[:3] if v != 0), 0.0)
+                    sign = -1.0 if lead < 0 else 1.0
+                else:
+                    sign = -1.0 if np.dot(x, prev) < 0 else 1.0
+                expected[(t,) + index] = prev = sign * x
+        assert np.array_equal(continuous_sign(q, axis=axis), np.moveaxis(expected, 0, axis))
+    assert continuous_sign(np.empty((0, 4)), axis=0).shape == (0, 4)

@@ -35,38 +35,6 @@ def quat_mul(p, q):
 
 
 @jit
-def inv_mul(mu, q):
-    """``μ⁻¹ ⊗ q`` for unit ``μ``, as :func:`~sklearn_tpgmr._manifold_soa.left_matrix` has it."""
-    m0, m1, m2, m3 = mu
-    q0, q1, q2, q3 = q
-    return (
-        m3 * q0 + m2 * q1 - m1 * q2 - m0 * q3,
-        -m2 * q0 + m3 * q1 + m0 * q2 - m1 * q3,
-        m1 * q0 - m0 * q1 + m3 * q2 - m2 * q3,
-        m0 * q0 + m1 * q1 + m2 * q2 + m3 * q3,
-    )
-
-
-@jit
-def dot4(p, q):
-    """The dot product of two quaternions."""
-    return p[0] * q[0] + p[1] * q[1] + p[2] * q[2] + p[3] * q[3]
-
-
-@jit
-def normalized(p):
-    """``p / |p|``."""
-    norm = math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + p[3] * p[3])
-    return (p[0] / norm, p[1] / norm, p[2] / norm, p[3] / norm)
-
-
-@jit
-def row(q):
-    """Row ``q`` ``(4,)`` of an array as a tuple."""
-    return (q[0], q[1], q[2], q[3])
-
-
-@jit
 def log_map(base, q):
     """``Log_base(q)``, :func:`sklearn_tpgmr.manifold.log_map` (its series below ``_SMALL``)."""
     r = quat_mul((-base[0], -base[1], -base[2], base[3]), q)
@@ -103,9 +71,11 @@ def chordal_mean(q, w):
     """The normalised weighted sum of ``q`` ``(K, 4)``, each on the running sum's side."""
     a0, a1, a2, a3 = w[0] * q[0, 0], w[0] * q[0, 1], w[0] * q[0, 2], w[0] * q[0, 3]
     for k in range(1, q.shape[0]):
-        wk = math.copysign(w[k], dot4((a0, a1, a2, a3), q[k]))
+        dot = a0 * q[k, 0] + a1 * q[k, 1] + a2 * q[k, 2] + a3 * q[k, 3]
+        wk = math.copysign(w[k], dot)
         a0, a1, a2, a3 = a0 + wk * q[k, 0], a1 + wk * q[k, 1], a2 + wk * q[k, 2], a3 + wk * q[k, 3]
-    return normalized((a0, a1, a2, a3))
+    norm = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3)
+    return (a0 / norm, a1 / norm, a2 / norm, a3 / norm)
 
 
 @jit
@@ -114,12 +84,13 @@ def reweighted_mean(c, q, w):
     (:func:`~sklearn_tpgmr._manifold_soa.reweighted_mean`)."""
     a0 = a1 = a2 = a3 = 0.0
     for k in range(q.shape[0]):
-        dot = dot4(c, q[k])
+        dot = c[0] * q[k, 0] + c[1] * q[k, 1] + c[2] * q[k, 2] + c[3] * q[k, 3]
         cos = min(abs(dot), 1.0)
         ratio = (math.acos(cos) + 1e-300) / (math.sqrt(1.0 - cos * cos) + 1e-300)
         f = math.copysign(w[k] * ratio, dot)
         a0, a1, a2, a3 = a0 + f * q[k, 0], a1 + f * q[k, 1], a2 + f * q[k, 2], a3 + f * q[k, 3]
-    return normalized((a0, a1, a2, a3))
+    norm = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3)
+    return (a0 / norm, a1 / norm, a2 / norm, a3 / norm)
 
 
 @jit
@@ -142,10 +113,16 @@ def solve_sym3(h00, h10, h11, h20, h21, h22, diag, x, y, z):
 def newton_step(mu, q, w):
     """One Newton step of the weighted Fréchet mean of ``q`` ``(K, 4)`` from ``mu``: the new
     estimate and the largest ``|step|`` entry (``_manifold_soa._newton_step``'s arithmetic)."""
+    m0, m1, m2, m3 = mu
     g0 = g1 = g2 = diag = 0.0
     h00 = h10 = h11 = h20 = h21 = h22 = 0.0
     for k in range(q.shape[0]):
-        r0, r1, r2, rw = inv_mul(mu, q[k])
+        # r = μ⁻¹ ⊗ q_k, as _manifold_soa.left_matrix(μ, inverse=True) has it
+        q0, q1, q2, q3 = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
+        r0 = m3 * q0 + m2 * q1 - m1 * q2 - m0 * q3
+        r1 = -m2 * q0 + m3 * q1 + m0 * q2 - m1 * q3
+        r2 = m1 * q0 - m0 * q1 + m3 * q2 - m2 * q3
+        rw = m0 * q0 + m1 * q1 + m2 * q2 + m3 * q3
         s2 = r0 * r0 + r1 * r1 + r2 * r2
         s = math.sqrt(s2)
         w_abs = abs(rw)
@@ -167,27 +144,50 @@ def newton_step(mu, q, w):
 
 
 @jit
-def steps_converged(largest, previous, tol):
-    """:func:`~sklearn_tpgmr._manifold_soa.steps_converged`, ``previous`` given."""
-    if not largest > tol:
-        return True
-    rho = largest / previous
-    return rho <= 0.5 and largest * rho / (1.0 - rho) <= tol
+def components(log_weights, mq, cov, n, s, scratch):
+    """What the steps take from the components of batch entry ``n`` at their step ``s``, into
+    ``scratch``: per component ``log π - log(2π s_tt) / 2``, ``-1 / (2 s_tt)``, ``|g_ω| / 4``
+    ``(K,)``, the great circles' second points ``ν`` ``(K, 4)`` and the gains ``g`` ``(K, d)``.
+    Once for all steps when the components do not vary with time."""
+    const, scale, quarter, nu, gain = scratch
+    K, d = gain.shape
+    e = d - 3
+    for k in range(K):
+        s_tt = cov[0, 0, k, n, s]
+        const[k] = log_weights[k] - 0.5 * (_LOG_2PI + math.log(s_tt))
+        scale[k] = -0.5 / s_tt
+        for i in range(d):
+            gain[k, i] = cov[1 + i, 0, k, n, s] / s_tt
+        x, y, z = gain[k, e], gain[k, e + 1], gain[k, e + 2]
+        norm = math.sqrt(x * x + y * y + z * z)
+        quarter[k] = 0.25 * norm
+        safe = max(norm, 1e-300)
+        mu = (mq[0, k, n, s], mq[1, k, n, s], mq[2, k, n, s], mq[3, k, n, s])
+        nu[k, 0], nu[k, 1], nu[k, 2], nu[k, 3] = quat_mul(mu, (x / safe, y / safe, z / safe, 0.0))
 
 
 @jit
-def conditionals(log_weights, me, mq, cov, t, n, s, h, dt, points, out_e):
-    """Step ``t`` of batch entry ``n`` (``s`` its Gaussians' step): the responsibilities ``h``
-    and offsets ``dt`` ``(K,)``, the conditional orientations ``points`` ``(K, 4)`` and the
-    Euclidean output ``out_e`` (``_manifold_gmr``'s ``_responsibilities``, ``_great_circles``
-    and ``_weighted_lines``)."""
+def conditional_covariances(cov, n, s, gain, within):
+    """``within`` ``(K, d, d)``: the components' covariances given time, ``Σ_xx - g Σ_tx``."""
+    K, d = gain.shape
+    for k in range(K):
+        for i in range(d):
+            for j in range(d):
+                within[k, i, j] = cov[1 + i, 1 + j, k, n, s] - gain[k, i] * cov[0, 1 + j, k, n, s]
+
+
+@jit
+def conditionals(me, mq, t, n, s, scratch, h, dt, points, out_e):
+    """Step ``t`` of batch entry ``n`` (``s`` its components' step, ``scratch`` theirs from
+    :func:`components`): the responsibilities ``h`` and offsets ``dt`` ``(K,)``, the
+    conditional orientations ``points`` ``(K, 4)`` and the Euclidean output ``out_e``
+    (``_manifold_gmr``'s ``_responsibilities``, ``_great_circles`` and ``_weighted_lines``)."""
+    const, scale, quarter, nu, gain = scratch
     K, e = me.shape[1], me.shape[0] - 1
     top = -np.inf
     for k in range(K):
-        s_tt = cov[0, 0, k, n, s]
         dt[k] = t - me[0, k, n, s]
-        lh = dt[k] * dt[k] * (-0.5 / s_tt)
-        h[k] = lh + (log_weights[k] - 0.5 * (_LOG_2PI + math.log(s_tt)))
+        h[k] = dt[k] * dt[k] * scale[k] + const[k]
         top = max(top, h[k])
     total = 0.0
     for k in range(K):
@@ -195,62 +195,49 @@ def conditionals(log_weights, me, mq, cov, t, n, s, h, dt, points, out_e):
         total += h[k]
     for k in range(K):
         h[k] /= total
-        s_tt = cov[0, 0, k, n, s]
-        x, y = cov[1 + e, 0, k, n, s] / s_tt, cov[2 + e, 0, k, n, s] / s_tt
-        z = cov[3 + e, 0, k, n, s] / s_tt
-        norm = math.sqrt(x * x + y * y + z * z)
-        safe = max(norm, 1e-300)
-        mu = (mq[0, k, n, s], mq[1, k, n, s], mq[2, k, n, s], mq[3, k, n, s])
-        nu = quat_mul(mu, (x / safe, y / safe, z / safe, 0.0))
         # cos and sin of |g| dt / 2 from τ = tan(|g| dt / 4), as the NumPy twin.
-        tau = math.tan(0.25 * norm * dt[k])
+        tau = math.tan(quarter[k] * dt[k])
         c = 2.0 / (tau * tau + 1.0)
         sin, cos = tau * c, c - 1.0
         for i in range(4):
-            points[k, i] = mu[i] * cos + nu[i] * sin
+            points[k, i] = mq[i, k, n, s] * cos + nu[k, i] * sin
     for j in range(e):
         mean = slope = 0.0
         for k in range(K):
             mean += h[k] * me[1 + j, k, n, s]
-            slope += h[k] * dt[k] * (cov[1 + j, 0, k, n, s] / cov[0, 0, k, n, s])
+            slope += h[k] * dt[k] * gain[k, j]
         out_e[j] = mean + slope
 
 
 @jit
-def gmr_cov(me, cov, n, s, h, dt, points, mean_e, mean_q, scratch, out):
+def gmr_cov(me, n, s, gain, within, h, dt, points, mean_e, mean_q, scratch, out):
     """The output covariance ``out`` ``(d, d)`` of one step: each component's conditional
     transported to the mean plus its deviation's outer product, weighted by ``h``, symmetrised
-    (``scratch``: :func:`cov_scratch`)."""
-    within, dev, R, RM = scratch
-    K, e, d = me.shape[1], me.shape[0] - 1, cov.shape[0] - 1
-    out[:, :] = 0.0
-    q = row(mean_q)
+    (``gain`` and ``within`` from :func:`components` and :func:`conditional_covariances`;
+    ``scratch``: a conditional ``(d, d)``, a deviation ``(d,)``, two ``(3, 3)``)."""
+    rot, dev, R, RM = scratch
+    K, e, d = me.shape[1], me.shape[0] - 1, gain.shape[1]
+    q = (mean_q[0], mean_q[1], mean_q[2], mean_q[3])
+    for i in range(d):
+        for j in range(d):
+            out[i, j] = 0.0
     for k in range(K):
-        s_tt = cov[0, 0, k, n, s]
-        for i in range(d):
-            gain = cov[1 + i, 0, k, n, s] / s_tt
-            for j in range(d):
-                within[i, j] = cov[1 + i, 1 + j, k, n, s] - gain * cov[0, 1 + j, k, n, s]
-        p = row(points[k])
+        p = (points[k, 0], points[k, 1], points[k, 2], points[k, 3])
         u = log_map(p, q)  # the transport from the point to the mean is exp(-u / 2)
         rodrigues((-0.5 * u[0], -0.5 * u[1], -0.5 * u[2]), R)
-        rotate_block(within, R, e, RM)
+        for i in range(d):
+            for j in range(d):
+                rot[i, j] = within[k, i, j]
+        rotate_block(rot, R, e, RM)
         for j in range(e):
-            dev[j] = me[1 + j, k, n, s] + cov[1 + j, 0, k, n, s] / s_tt * dt[k] - mean_e[j]
+            dev[j] = me[1 + j, k, n, s] + gain[k, j] * dt[k] - mean_e[j]
         dev[e], dev[e + 1], dev[e + 2] = log_map(q, p)
         for i in range(d):
             for j in range(d):
-                out[i, j] += h[k] * (within[i, j] + dev[i] * dev[j])
+                out[i, j] += h[k] * (rot[i, j] + dev[i] * dev[j])
     for i in range(d):
         for j in range(i):
             out[i, j] = out[j, i] = 0.5 * (out[i, j] + out[j, i])
-
-
-@jit
-def cov_scratch(d):
-    """Buffers of :func:`gmr_cov`: a conditional ``(d, d)``, a deviation ``(d,)``, a rotation
-    and a product ``(3, 3)``."""
-    return np.empty((d, d)), np.empty(d), np.empty((3, 3)), np.empty((3, 3))
 
 
 @jit
@@ -280,48 +267,67 @@ def gmr(log_weights, me, mq, cov, times, tol, max_iter, out_e, out_q, out_cov):
     ``out_cov`` ``(N, T, D - 1, D - 1)``."""
     K, N, S = me.shape[1], me.shape[2], me.shape[3]
     T, d = times.shape[0], cov.shape[0] - 1
+    with_cov = out_cov.shape[0] > 0
     h = np.empty((N, T, K))
     dt = np.empty((N, T, K))
     points = np.empty((N, T, K, 4))
     largest = np.empty(N * T)
+    vectors = np.empty((3, K))
+    scratch = (vectors[0], vectors[1], vectors[2], np.empty((K, 4)), np.empty((K, d)))
     for n in range(N):
         for t in range(T):
             s = 0 if S == 1 else t
+            if s == t:  # new components: every step, or the first
+                components(log_weights, mq, cov, n, s, scratch)
             q, w = points[n, t], h[n, t]
-            conditionals(log_weights, me, mq, cov, times[t], n, s, w, dt[n, t], q, out_e[n, t])
+            conditionals(me, mq, times[t], n, s, scratch, w, dt[n, t], q, out_e[n, t])
             mu, size = newton_step(reweighted_mean(chordal_mean(q, w), q, w), q, w)
-            largest[n * T + t] = size
             out_q[n, t, 0], out_q[n, t, 1], out_q[n, t, 2], out_q[n, t, 3] = mu
-    # The cells one step did not finish iterate on together, as in the NumPy twin.
-    left = np.flatnonzero(largest > math.sqrt(tol))
-    if left.size and max_iter > 1:
-        previous = largest[left].max()
+            largest[n * T + t] = size
+    # The cells one step did not finish iterate on together, as in the NumPy twin: until the
+    # largest step is below tol, or contracts (ratio ρ <= 1/2) with ρ / (1 - ρ) of it below tol
+    # (_manifold_soa.steps_converged).
+    left = np.empty(N * T, dtype=np.int64)
+    n_left, previous = 0, 0.0
+    for cell in range(N * T):
+        if largest[cell] > math.sqrt(tol):
+            left[n_left] = cell
+            n_left += 1
+            previous = max(previous, largest[cell])
+    if n_left and max_iter > 1:
         for _ in range(max_iter - 1):
             step = 0.0
-            for cell in left:
+            for cell in left[:n_left]:
                 n, t = cell // T, cell % T
-                mu, size = newton_step(row(out_q[n, t]), points[n, t], h[n, t])
+                mu = (out_q[n, t, 0], out_q[n, t, 1], out_q[n, t, 2], out_q[n, t, 3])
+                mu, size = newton_step(mu, points[n, t], h[n, t])
                 out_q[n, t, 0], out_q[n, t, 1], out_q[n, t, 2], out_q[n, t, 3] = mu
                 step = max(step, size)
-            if steps_converged(step, previous, tol):
+            rho = step / previous
+            if not step > tol or (rho <= 0.5 and step * rho / (1.0 - rho) <= tol):
                 break
             previous = step
-    if out_cov.shape[0] == 0:
+    if not with_cov:
         return
-    scratch = cov_scratch(d)
+    buffers = (np.empty((d, d)), np.empty(d), np.empty((3, 3)), np.empty((3, 3)))
+    within = np.empty((K, d, d))
     for n in range(N):
         for t in range(T):
             s = 0 if S == 1 else t
+            if s == t:
+                components(log_weights, mq, cov, n, s, scratch)
+                conditional_covariances(cov, n, s, scratch[4], within)
             gmr_cov(
                 me,
-                cov,
                 n,
                 s,
+                scratch[4],
+                within,
                 h[n, t],
                 dt[n, t],
                 points[n, t],
                 out_e[n, t],
                 out_q[n, t],
-                scratch,
+                buffers,
                 out_cov[n, t],
             )
