@@ -16,12 +16,21 @@ class PoseProductFusion:
 
     def prepare(self, layout, weights, means_e, means_q, covariances, reg_covar, times):
         """Precisions of the components (``(K, P, ...)``, canonical order) and the stamps."""
+        prec = G.symmetrize(G.inv_spd(covariances))
+        a = means_e.shape[-1]
         return {
             "log_weights": np.log(weights),
             "means_e": means_e,
             "means_q": means_q,
-            "precisions": G.symmetrize(G.inv_spd(covariances)),
+            "precisions": prec,
             "times": times,
+            # What move takes as it is: [t, e] rows of the precisions, the time means
+            # (P, K, 1, 1) and the rotation blocks (3, 3, P, K, 1, 1), entries first.
+            "prec_rows": np.ascontiguousarray(prec[..., :a, :]),
+            "time_means": np.swapaxes(means_e[..., 0], 0, 1)[..., None, None].copy(),
+            "prec_oo": np.ascontiguousarray(prec[..., a:, a:].transpose(2, 3, 1, 0))[
+                ..., None, None
+            ],
         }
 
     def at_times(self, state, layout, weights, means_e, means_q, covariances, reg_covar, times):
@@ -38,7 +47,7 @@ class PoseProductFusion:
         (body-frame tangents: the rotation block is unchanged): two contractions over every
         component and frame at once, as are the means ``[t, A m + b]`` and ``q_A ⊗ μ``.
         """
-        means_e, means_q, prec = state["means_e"], state["means_q"], state["precisions"]
+        means_e, means_q = state["means_e"], state["means_q"]
         a = means_e.shape[-1]
         Q, S, P = A.shape[:3]
         K = means_e.shape[0]
@@ -46,15 +55,14 @@ class PoseProductFusion:
         M = np.zeros((Q, S, P, a, a))
         M[..., 0, 0] = 1.0
         M[..., 1:, 1:] = B
-        X = np.einsum("qspji,kpjl->ilpkqs", M, prec[..., :a, :])  # Mᵀ Λ_e·, (a, D, P, K, Q, S)
+        X = np.einsum("qspji,kpjl->ilpkqs", M, state["prec_rows"])  # Mᵀ Λ_e·, (a, D, P, K, Q, S)
         L_ee = np.einsum("ilpkqs,qsplm->impkqs", X[:, :a], M)
         me = np.empty((a, P, K, Q, S))
-        me[0] = np.moveaxis(means_e[..., 0], 0, 1)[..., None, None]
+        me[0] = state["time_means"]
         me[1:] = np.einsum("qspij,kpj->ipkqs", A, means_e[..., 1:])
         me[1:] += b.transpose(3, 2, 0, 1)[:, :, None]
         mq = np.einsum("qspij,kpj->ipkqs", _left_matrix(qA), means_q)
-        L_oo = prec[..., a:, a:].transpose(2, 3, 1, 0)[..., None, None]
-        return me, mq, L_ee, X[:, a:], np.broadcast_to(L_oo, (3, 3, P, K, 1, 1))
+        return me, mq, L_ee, X[:, a:], state["prec_oo"]
 
     def products(self, moved, weights):
         """The weighted products over frames of the moved components, entries first: means

@@ -444,11 +444,11 @@ def polar_rotation(A):
             "scale) to rotate orientations; found a reflection or a singular matrix."
         )
     G = np.swapaxes(A, -1, -2) @ A
-    if np.abs(G - np.eye(3)).max(initial=0.0) <= _ORTHONORMAL:
+    if np.abs(G - _EYE3).max(initial=0.0) <= _ORTHONORMAL:
         # The usual frame: a rotation up to rounding, A = R (I + E) with |E| <= 5e-9. One
         # Newton-Schulz step A (3 I - AᵀA) / 2 = R (I - 3 E² / 2 + ...) is R to 4e-17, what
         # the SVD's U Vᵀ gives at ten times the cost.
-        R = A @ (1.5 * np.eye(3) - 0.5 * G)
+        R = A @ (_EYE3_15 - 0.5 * G)
     else:
         U, _, Vt = np.linalg.svd(A)
         R = U @ Vt
@@ -457,6 +457,7 @@ def polar_rotation(A):
 
 # Below this max |AᵀA - I| a frame's position block is taken as a rotation (polar_rotation).
 _ORTHONORMAL = 1e-8
+_EYE3, _EYE3_15 = np.eye(3), 1.5 * np.eye(3)
 
 # Shepperd's method, as scipy's Rotation.from_matrix: the quaternion from whichever of
 # [R00, R11, R22, trace] is largest (no cancellation), unnormalised. Each of the four candidates'
@@ -500,9 +501,9 @@ def _rotation_quaternions(R):
     f[:, 1:] = R.reshape(n, 9)
     out = f @ _SHEPPERD
     q = out[:, :16].reshape(n, 4, 4)[np.arange(n), np.argmax(out[:, 16:], axis=1)]
-    q /= np.sqrt(np.einsum("ni,ni->n", q, q))[:, None]
-    w = q[:, 3]
-    if not (w != 0).all():
-        return canonical_sign(q)
-    q *= np.copysign(1.0, w)[:, None]
+    w = q[:, 3:]
+    if not w.all():
+        return canonical_sign(q / np.sqrt(np.einsum("ni,ni->n", q, q))[:, None])
+    # normalised, on the side w > 0
+    q /= np.copysign(np.sqrt(np.einsum("ni,ni->n", q, q))[:, None], w)
     return q
