@@ -16,8 +16,18 @@ pytest.importorskip("numba", reason="numba (the speed extra) is not installed")
 
 
 @pytest.fixture(autouse=True)
-def _kernels_on(monkeypatch):
+def kernel_calls(monkeypatch):
+    """Kernels on, and the cells each call of the compiled product received."""
     monkeypatch.delenv(_compiled.ENV, raising=False)
+    kernels, calls = _compiled.load("pose_product"), []
+    compiled = kernels.product_cells
+
+    def counted(*args):
+        calls.append(args[5].shape[1])  # index: (inputs, cells)
+        return compiled(*args)
+
+    monkeypatch.setattr(kernels, "product_cells", counted)
+    return calls
 
 
 def _numpy(monkeypatch, function, *args, **kwargs):
@@ -52,11 +62,14 @@ def _factors(rng, n_cells, n_frames, a):
 @pytest.mark.parametrize("n_cells", [1, 37])
 @pytest.mark.parametrize("n_frames", [2, 3])
 @pytest.mark.parametrize("a", [1, 3, 4])
-def test_kernel_equals_the_numpy_twin_and_the_per_cell_reference(monkeypatch, a, n_frames, n_cells):
+def test_kernel_equals_the_numpy_twin_and_the_per_cell_reference(
+    monkeypatch, kernel_calls, a, n_frames, n_cells
+):
     rng = np.random.default_rng(100 * a + 10 * n_frames + n_cells)
     means_e, quats, prec, weights = _factors(rng, n_cells, n_frames, a)
     mu_e, mu_q, cov = manifold_product(means_e, quats, prec, weights)
     np_e, np_q, np_cov = _numpy(monkeypatch, manifold_product, means_e, quats, prec, weights)
+    assert kernel_calls == [n_cells]  # the kernel ran, the twin did not reach it
     # The same iteration (every cell until the batch's largest step is small): rounding apart
     # (measured: 1.4e-15).
     assert np.abs(mu_e - np_e).max() < 1e-12 * max(1.0, np.abs(np_e).max())
@@ -135,10 +148,16 @@ def pick():
     ids=["tpgmr-product", "tpgmr-gmr", "alpha-product", "alpha-gmr"],
 )
 @pytest.mark.parametrize("n_queries", [1, 9])
-def test_pose_predictions_with_kernels_equal_the_numpy_ones(monkeypatch, pick, model, n_queries):
+def test_pose_predictions_with_kernels_equal_the_numpy_ones(
+    monkeypatch, kernel_calls, pick, model, n_queries
+):
     queries = make_pick(n_demos=n_queries, random_state=4).frames
     model.fit(pick.X, pick.frames)
+    del kernel_calls[:]
     y, cov = model.predict(queries, return_cov=True)
+    assert kernel_calls  # both orders end in the compiled product
+    del kernel_calls[:]
     y0, cov0 = _numpy(monkeypatch, model.predict, queries, return_cov=True)
+    assert not kernel_calls
     assert np.abs(y - y0).max() < 1e-12 * max(1.0, np.abs(y0).max())
     assert np.abs(cov - cov0).max() < 1e-12 * np.abs(cov0).max()

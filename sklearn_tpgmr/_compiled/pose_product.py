@@ -181,14 +181,12 @@ def _back(n, L, inv, x):
 def _start(oo):
     """The factor with the most precise weighted orientation, ``argmax_p det Λ^p_oo`` (the first
     NaN, as NumPy's argmax)."""
-    start, best = 0, _det3(oo, 0)
-    if np.isnan(best):
-        return 0
-    for p in range(1, oo.shape[0]):
+    start, best = 0, 0.0
+    for p in range(oo.shape[0]):
         d = _det3(oo, p)
         if np.isnan(d):
             return p
-        if d > best:
+        if p == 0 or d > best:
             start, best = p, d
     return start
 
