@@ -89,17 +89,22 @@ def _ldl(M, L, LD, inv_pivots):
         for k in range(j):
             for lane in range(n):
                 pivot[lane] = pivot[lane] - L[j, k, lane] * LD[j, k, lane]
+        positive = True
         for lane in range(n):
-            if not pivot[lane] > 0.0:
-                return False
+            positive &= pivot[lane] > 0.0
+        if not positive:
+            return False
+        for lane in range(n):
             pivot[lane] = 1.0 / pivot[lane]
-        for i in range(j + 1, d):
+        for i in range(j + 1, d):  # the lanes innermost (and in step)
+            s = LD[i, j]
             for lane in range(n):
-                s = M[i, j, lane]
-                for k in range(j):
-                    s = s - L[i, k, lane] * LD[j, k, lane]
-                LD[i, j, lane] = s
-                L[i, j, lane] = s * pivot[lane]
+                s[lane] = M[i, j, lane]
+            for k in range(j):
+                for lane in range(n):
+                    s[lane] = s[lane] - L[i, k, lane] * LD[j, k, lane]
+            for lane in range(n):
+                L[i, j, lane] = s[lane] * pivot[lane]
     return True
 
 
@@ -110,16 +115,16 @@ def _ldl_solve(L, inv_pivots, rhs, x):
     d, n = x.shape
     for i in range(d):
         for lane in range(n):
-            s = rhs[i, lane]
-            for k in range(i):
-                s = s - L[i, k, lane] * x[k, lane]
-            x[i, lane] = s
+            x[i, lane] = rhs[i, lane]
+        for k in range(i):
+            for lane in range(n):
+                x[i, lane] = x[i, lane] - L[i, k, lane] * x[k, lane]
     for i in range(d - 1, -1, -1):
         for lane in range(n):
-            s = x[i, lane] * inv_pivots[i, lane]
-            for k in range(i + 1, d):
-                s -= L[k, i, lane] * x[k, lane]
-            x[i, lane] = s
+            x[i, lane] *= inv_pivots[i, lane]
+        for k in range(i + 1, d):
+            for lane in range(n):
+                x[i, lane] -= L[k, i, lane] * x[k, lane]
 
 
 @jit
@@ -130,18 +135,20 @@ def _ldl_inverse(L, inv_pivots, W, out):
     for j in range(d):
         for i in range(j + 1, d):
             for lane in range(n):
-                s = -L[i, j, lane]
-                for k in range(j + 1, i):
-                    s = s - L[i, k, lane] * W[k, j, lane]
-                W[i, j, lane] = s
+                W[i, j, lane] = -L[i, j, lane]
+            for k in range(j + 1, i):
+                for lane in range(n):
+                    W[i, j, lane] = W[i, j, lane] - L[i, k, lane] * W[k, j, lane]
     for i in range(d):
         for j in range(i + 1):
+            s = out[i, j]
             for lane in range(n):
-                s = inv_pivots[i, lane] if i == j else W[i, j, lane] * inv_pivots[i, lane]
-                for k in range(i + 1, d):
-                    s = s + W[k, i, lane] * inv_pivots[k, lane] * W[k, j, lane]
-                out[i, j, lane] = s
-                out[j, i, lane] = s
+                s[lane] = inv_pivots[i, lane] if i == j else W[i, j, lane] * inv_pivots[i, lane]
+            for k in range(i + 1, d):
+                for lane in range(n):
+                    s[lane] = s[lane] + W[k, i, lane] * inv_pivots[k, lane] * W[k, j, lane]
+            for lane in range(n):
+                out[j, i, lane] = s[lane]
 
 
 @jit
@@ -199,7 +206,7 @@ def static_product(blocks, B, b, weights, log_weights, basis, mean, cov):
     with_cov = cov.shape[0] > 0
     GR = np.empty((D, D + 1))
     F = np.empty((D, D + 1, K))
-    L, LD, W = np.zeros((d, d, K)), np.zeros((d, d, K)), np.zeros((d, d, K))
+    L, LD, W = np.empty((d, d, K)), np.empty((d, d, K)), np.empty((d, d, K))
     inv_pivots, x, bs = np.empty((d, K)), np.empty((2, d, K)), np.empty((2, K))
     cov_k = np.empty((d, d, K))
     log_r, r, total, acc = np.empty((K, T)), np.empty((K, T)), np.empty(T), np.empty(T)
@@ -268,7 +275,7 @@ def per_step_product(blocks, B, b, weights, log_weights, basis, mean, cov):
     with_cov = cov.shape[0] > 0
     moved = np.empty((P, K, D, D + 1, S))
     GR, F = np.empty((D, D + 1)), np.empty((D, D + 1, T))
-    L, LD, W = np.zeros((d, d, T)), np.zeros((d, d, T)), np.zeros((d, d, T))
+    L, LD, W = np.empty((d, d, T)), np.empty((d, d, T)), np.empty((d, d, T))
     inv_pivots, x, bs = np.empty((d, T)), np.empty((2, d, T)), np.empty((2, T))
     m_k, cov_k = np.empty((K, d, T)), np.empty((K, d, d, T))
     log_r, e, total, m_mix = np.empty((K, T)), np.empty((K, T)), np.empty(T), np.empty((d, T))
@@ -348,7 +355,7 @@ def gmr_product(table, B, b, weights, mean, cov):
     T = table.shape[2]
     with_cov = cov.shape[0] > 0
     F = np.empty((d, d + 1, T))  # [Π' | n'] of the product
-    L, LD, W = np.zeros((d, d, T)), np.zeros((d, d, T)), np.zeros((d, d, T))
+    L, LD, W = np.empty((d, d, T)), np.empty((d, d, T)), np.empty((d, d, T))
     inv_pivots, x, cov_t = np.empty((d, T)), np.empty((d, T)), np.empty((d, d, T))
     origin, c, info = np.empty((S, d)), np.empty((S, P, d)), np.empty(d)
     for q in range(Q):
