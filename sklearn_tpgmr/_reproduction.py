@@ -19,9 +19,11 @@ __all__ = ["ReproductionMixin"]
 # Doubles that the temporary arrays of one chunk of queries touch (1 MB: cache-sized, where the
 # element-wise passes of the reproduction run fastest); see ReproductionMixin._chunk_size.
 _CHUNK_DOUBLES = 2**17
-# Up to this many queries with static frames and weights, fusion="product" takes the few-query
-# path (_few_queries), whose cost grows faster with the queries but starts lower (the general
-# path catches up between 4 and 8 queries on the reaching data).
+# Up to this many queries, the few-query paths: where the compiled kernels run, one kernel call
+# (_few_queries.reproduce_compiled: both fusion orders, static or per-step frames and weights);
+# else, with static frames and weights, fusion="product"'s NumPy few-query path
+# (_few_queries.reproduce). Their cost grows faster with the queries but starts lower (the
+# general NumPy path catches up between 4 and 8 queries on the reaching data).
 _FEW_QUERIES = 4
 
 
