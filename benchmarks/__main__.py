@@ -247,7 +247,7 @@ def predict_one(cfg):
 
 
 def _rss_of_predict(cls_name, n):
-    """Peak resident memory (MB) of a fresh process around one ``predict`` of ``n`` queries."""
+    """Peak resident memory (MB) of a fresh process during one ``predict`` of ``n`` queries."""
     code = textwrap.dedent(
         f"""
         import resource, sys
@@ -258,13 +258,24 @@ def _rss_of_predict(cls_name, n):
         model = {cls_name}().fit(X, F)
         q = reaching_queries({n}, F[0, 1])
         model.predict(q[:10])
-        def rss():
+        def status(key):
             for line in open("/proc/self/status"):
-                if line.startswith("VmRSS"):
+                if line.startswith(key):
                     return int(line.split()[1]) / 1024
-        before = rss()
+        before = status("VmRSS")
+        try:
+            # Reset the high-water mark, so that the peak is this call's, not that of what ran
+            # before it (compiling the kernels takes a few hundred MB).
+            with open("/proc/self/clear_refs", "w") as f:
+                f.write("5")
+            reset = True
+        except OSError:
+            reset = False
         model.predict(q)
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        if reset:
+            peak = status("VmHWM")
+        else:
+            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(before, peak)
         """
     )
