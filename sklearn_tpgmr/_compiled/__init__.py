@@ -36,8 +36,12 @@ def enabled():
 
 def load(name):
     """The kernel module ``name`` of this package, or ``None`` where they do not run."""
-    if not enabled():
-        return None
+    return _module(name) if enabled() else None
+
+
+@functools.cache
+def _module(name):
+    # Cached: one query asks twice per call, and import_module's lookup costs a microsecond.
     return importlib.import_module(f"{__name__}.{name}")
 
 
