@@ -19,7 +19,7 @@ import importlib
 import importlib.util
 import os
 
-__all__ = ["ENV", "enabled", "jit", "load"]
+__all__ = ["ENV", "enabled", "helper", "jit", "load"]
 
 ENV = "SKLEARN_TPGMR_NUMBA"
 
@@ -52,3 +52,14 @@ def jit(function):
     import numba
 
     return numba.njit(cache=True, nogil=True, error_model="numpy")(function)
+
+
+def helper(function):
+    """Compile ``function`` as :func:`jit` does, without Numba's reference counting: for the small
+    helpers a kernel calls per cell, on arrays the kernel owns. Each array passed to a counted
+    call costs two atomic counts; on the pose product's ~40 per cell and iteration they were a
+    fifth of the kernel's time. Such a helper cannot allocate (Numba refuses to compile one that
+    does)."""
+    import numba
+
+    return numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)(function)

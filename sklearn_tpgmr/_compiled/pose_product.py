@@ -15,12 +15,13 @@ Inputs are entries first as the twin's, the batch flattened to one axis per inpu
 cell (a broadcast input is not copied): means ``(a, P, M)``, ``(4, P, M)`` and precision blocks
 ``(a, a, P, M)``, ``(a, 3, P, M)``, ``(3, 3, P, M)``. The state kept per cell is cells first, the
 factors next. Arrays are indexed, never sliced, on every path a cell takes: a view costs a
-reference count, more than the arithmetic it would serve.
+reference count, more than the arithmetic it would serve; for the same reason the helpers are
+compiled without counting (:func:`~sklearn_tpgmr._compiled.helper`).
 """
 
 import numpy as np
 
-from . import jit
+from . import helper, jit
 
 
 @jit
@@ -86,7 +87,7 @@ def product_cells(me, mq, lee, leo, loo, index, tol, max_iter, rebuild_above, ou
     return True
 
 
-@jit
+@helper
 def _load_cell(me, mq, lee, leo, loo, index, n, c_me, c_ee, c_eo, c_oo, q):
     """Cell ``n``'s means and precision blocks, factors first; its orientations into ``q[n]``."""
     a, P = me.shape[0], me.shape[1]
@@ -105,7 +106,7 @@ def _load_cell(me, mq, lee, leo, loo, index, n, c_me, c_ee, c_eo, c_oo, q):
                 c_oo[p, i, j] = loo[i, j, p, i_oo]
 
 
-@jit
+@helper
 def _eliminate(n, me, ee, eo, oo, L, inv, mu0, yT, avec, C, F, x):
     """``_manifold_product.eliminate_euclidean`` for cell ``n``: the Cholesky factor ``L`` of
     ``F = Σ_p Λ^p_ee`` (and its inverse diagonal), ``μ⁰``, ``y_pᵀ = (L⁻¹ Λ^p_eo)ᵀ``, ``a`` and
@@ -156,7 +157,7 @@ def _eliminate(n, me, ee, eo, oo, L, inv, mu0, yT, avec, C, F, x):
     return True
 
 
-@jit
+@helper
 def _forward(n, L, inv, x):
     """``x ← L_n⁻¹ x``, ``L_n`` lower triangular with inverse diagonal ``inv[n]``."""
     for i in range(x.shape[0]):
@@ -166,7 +167,7 @@ def _forward(n, L, inv, x):
         x[i] = t * inv[n, i]
 
 
-@jit
+@helper
 def _back(n, L, inv, x):
     """``x ← L_n⁻ᵀ x``."""
     d = x.shape[0]
@@ -177,7 +178,7 @@ def _back(n, L, inv, x):
         x[i] = t * inv[n, i]
 
 
-@jit
+@helper
 def _start(oo):
     """The factor with the most precise weighted orientation, ``argmax_p det Λ^p_oo`` (the first
     NaN, as NumPy's argmax)."""
@@ -191,7 +192,7 @@ def _start(oo):
     return start
 
 
-@jit
+@helper
 def _relative(n, mu, q, r, u, half, s):
     """``r_p = μ_n⁻¹ ⊗ q_np`` (``w >= 0``), their rotation vectors ``u_p``, half-angles and
     sines (``_manifold_soa.rotation_vectors``)."""
@@ -211,7 +212,7 @@ def _relative(n, mu, q, r, u, half, s):
         u[p, 0], u[p, 1], u[p, 2] = x * f, y * f, z * f
 
 
-@jit
+@helper
 def _residual(n, mu, q, C, avec, r, u, half, s, v, eta):
     """``_manifold_product.orientation_residual`` at ``μ_n``: ``η = Σ_p R_p v_p`` with
     ``v_p = a_p + Σ_k C_pk u_k``, and :func:`_relative`'s parts."""
@@ -235,7 +236,7 @@ def _residual(n, mu, q, C, avec, r, u, half, s, v, eta):
         eta[2] += (x * c1 - y * c0) / (1.0 + w) + c2 + v[p, 2]
 
 
-@jit
+@helper
 def _transports(r, R):
     """``R_p = exp(u_p / 2) = I + [v]x + [v]x² / (1 + w)`` for ``r_p = (v, w)``, ``w >= 0``
     (``_manifold_soa.half_matrix``)."""
@@ -251,7 +252,7 @@ def _transports(r, R):
         R[p, 1, 2], R[p, 2, 1] = y * zc - x, y * zc + x
 
 
-@jit
+@helper
 def _schur(n, R, C, T, S):
     """``S = Σ_pk R_p C_npk R_kᵀ``, the orientation block's Schur complement of the precision
     transported by ``R`` (``T`` scratch)."""
@@ -272,7 +273,7 @@ def _schur(n, R, C, T, S):
                 S[i, j] += T[i, 0] * R[k, j, 0] + T[i, 1] * R[k, j, 1] + T[i, 2] * R[k, j, 2]
 
 
-@jit
+@helper
 def _jacobian(n, r, u, half, s, v, C, R, N, M, T, J):
     """``_manifold_product.newton_jacobian``: ``J = Σ_p R_p (½ [v_p]x M_p - Σ_k C_pk N_k)``
     (``T`` scratch); ``R`` receives the transports."""
@@ -311,7 +312,7 @@ def _jacobian(n, r, u, half, s, v, C, R, N, M, T, J):
                 J[i, j] += R[p, i, 0] * T[0, j] + R[p, i, 1] * T[1, j] + R[p, i, 2] * T[2, j]
 
 
-@jit
+@helper
 def _poly_skew(u, p, theta2, c0, c1, c2, out):
     """``out[p] = c0 I + c1 [u_p]x + c2 [u_p]x²`` (``[u]x² = u uᵀ - θ² I``)."""
     d = c0 - c2 * theta2
@@ -327,7 +328,7 @@ def _poly_skew(u, p, theta2, c0, c1, c2, out):
     out[p, 2, 1] += c1 * u[p, 0]
 
 
-@jit
+@helper
 def _euclidean_mean(n, L, inv, mu0, yT, u, x):
     """``μ_e = μ⁰ + L⁻ᵀ Σ_p y_p u_p`` for cell ``n`` into ``x``."""
     P, a = yT.shape[1], yT.shape[3]
@@ -341,7 +342,7 @@ def _euclidean_mean(n, L, inv, mu0, yT, u, x):
         x[k] += mu0[n, k]
 
 
-@jit
+@helper
 def _covariance(n, L, inv, yT, r, C, R, T, S, G, x, H, W, cov):
     """Cell ``n``'s covariance, the inverse of the transported precision at the result through
     its Schur complement, symmetrised, into ``cov[:, :, n]`` (``r`` the relative rotations at
@@ -388,7 +389,7 @@ def _covariance(n, L, inv, yT, r, C, R, T, S, G, x, H, W, cov):
             cov[a + i, a + j, n] = 0.5 * (G[n, i, j] + G[n, j, i])
 
 
-@jit
+@helper
 def _converged(largest, previous, tol):
     """``_manifold_soa.steps_converged`` (``previous < 0``: no previous step)."""
     if not largest > tol:
@@ -399,7 +400,7 @@ def _converged(largest, previous, tol):
     return rho <= 0.5 and largest * rho / (1.0 - rho) <= tol
 
 
-@jit
+@helper
 def _times_exp(mu, n, step):
     """``μ_n ← μ_n ⊗ exp(step)`` for a rotation vector ``step`` (a 3-tuple)."""
     theta = np.sqrt(step[0] * step[0] + step[1] * step[1] + step[2] * step[2])
@@ -412,7 +413,7 @@ def _times_exp(mu, n, step):
     mu[n, 3] = -x * ex - y * ey - z * ez + w * ew
 
 
-@jit
+@helper
 def _det3(M, p):
     """The determinant of the 3 x 3 matrix ``M[p]``."""
     return (
@@ -422,7 +423,7 @@ def _det3(M, p):
     )
 
 
-@jit
+@helper
 def _inverse3(M, out, n, sign):
     """``out[n] = sign · M⁻¹`` for a 3 x 3 matrix ``M``, by the adjugate."""
     a00 = M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]
