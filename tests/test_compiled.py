@@ -33,3 +33,30 @@ def test_jit_compiles_with_numpy_floating_point_semantics():
     with np.errstate(divide="ignore", invalid="ignore"):
         expected = x / y
     np.testing.assert_array_equal(compiled(x, y), expected)
+
+
+def test_helper_runs_inside_a_kernel_on_its_arrays_and_cannot_allocate():
+    numba = pytest.importorskip("numba", reason="numba (the speed extra) is not installed")
+
+    def scale_into(x, factor, out):
+        for i in range(x.size):
+            out[i] = x[i] / factor
+
+    scale = _compiled.helper(scale_into)
+
+    def twice_scaled(x, factor):
+        out, again = np.empty_like(x), np.empty_like(x)
+        scale(x, factor, out)  # arrays the kernel allocated, passed uncounted
+        scale(out, factor, again)
+        return again
+
+    x = np.array([1.0, -2.0, 0.0, 3.0])
+    np.testing.assert_array_equal(_compiled.jit(twice_scaled)(x, 2.0), x / 4.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        np.testing.assert_array_equal(_compiled.jit(twice_scaled)(x, 0.0), x / 0.0 / 0.0)
+
+    def allocates(x):
+        return np.empty_like(x)
+
+    with pytest.raises(numba.core.errors.TypingError):
+        _compiled.helper(allocates)(x)
