@@ -60,3 +60,16 @@ def test_helper_runs_inside_a_kernel_on_its_arrays_and_cannot_allocate():
 
     with pytest.raises(numba.core.errors.TypingError):
         _compiled.helper(allocates)(x)
+
+
+def test_helper_compiles_counted_where_numba_lacks_the_private_switch(monkeypatch):
+    pytest.importorskip("numba", reason="numba (the speed extra) is not installed")
+    monkeypatch.setattr(_compiled, "_uncounted", lambda: {})
+
+    def ratio(x, y, out):
+        for i in range(x.size):
+            out[i] = x[i] / y
+
+    x, out = np.array([1.0, -2.0, 4.0]), np.empty(3)
+    _compiled.helper(ratio)(x, 2.0, out)
+    np.testing.assert_array_equal(out, x / 2.0)

@@ -59,7 +59,17 @@ def helper(function):
     helpers a kernel calls per cell, on arrays the kernel owns. Each array passed to a counted
     call costs two atomic counts; on the pose product's ~40 per cell and iteration they were a
     fifth of the kernel's time. Such a helper cannot allocate (Numba refuses to compile one that
-    does)."""
+    does). ``_nrt`` is a private option of Numba's: a Numba without it compiles the helpers as
+    :func:`jit` does, counted."""
     import numba
 
-    return numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)(function)
+    return numba.njit(cache=True, nogil=True, error_model="numpy", **_uncounted())(function)
+
+
+def _uncounted():
+    """The option that turns reference counting off, where this Numba has it."""
+    try:
+        from numba.core.cpu import CPUTargetOptions
+    except ImportError:
+        return {}
+    return {"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}
