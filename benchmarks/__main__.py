@@ -488,7 +488,7 @@ def em_iteration(cfg):
             large_demos(20, 1000, d=3, P=3),
             8,
             (4, 14),
-            (1, 2),
+            (1, 4),  # the reference's set-up varies by more than one of its iterations
             "20x1000, d=3, P=3, K=8",
         ),
     )
