@@ -4,7 +4,7 @@ per-cell Gauss-Newton of ``benchmarks/reference_pose.pose_product``."""
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
+from _pose_factors import pose_factors
 
 from benchmarks.reference_pose import pose_product
 from sklearn_tpgmr import TPGMR, AlphaTPGMR, _compiled
@@ -37,28 +37,6 @@ def _numpy(monkeypatch, function, *args, **kwargs):
         return function(*args, **kwargs)
 
 
-def _factors(rng, n_cells, n_frames, a):
-    """Factors around half a turn (half the cells) or anywhere, either sign, zero weights on
-    some factors, position-orientation coupling."""
-    half = (n_cells + 1) // 2
-    centre = Rotation.from_rotvec(
-        np.r_[np.tile([0.0, np.pi - 1e-3, 0.0], (half, 1)), rng.normal(size=(n_cells - half, 3))]
-    )
-    quats = np.stack(
-        [
-            (centre * Rotation.from_rotvec(0.3 * rng.normal(size=(n_cells, 3)))).as_quat()
-            for _ in range(n_frames)
-        ],
-        axis=1,
-    ) * rng.choice([-1.0, 1.0], size=(n_cells, n_frames, 1))
-    means_e = rng.normal(size=(n_cells, n_frames, a))
-    X = rng.normal(scale=0.4, size=(n_cells, n_frames, a + 3, a + 3))
-    prec = np.linalg.inv(X @ np.swapaxes(X, -1, -2) + 0.05 * np.eye(a + 3))
-    weights = rng.uniform(0.3, 2.0, size=(n_cells, n_frames))
-    weights[::3, rng.integers(n_frames)] = 0.0  # a frame with no say in every third cell
-    return means_e, quats, prec, weights
-
-
 @pytest.mark.parametrize("n_cells", [1, 37])
 @pytest.mark.parametrize("n_frames", [2, 3])
 @pytest.mark.parametrize("a", [1, 3, 4])
@@ -66,7 +44,7 @@ def test_kernel_equals_the_numpy_twin_and_the_per_cell_reference(
     monkeypatch, kernel_calls, a, n_frames, n_cells
 ):
     rng = np.random.default_rng(100 * a + 10 * n_frames + n_cells)
-    means_e, quats, prec, weights = _factors(rng, n_cells, n_frames, a)
+    means_e, quats, prec, weights = pose_factors(rng, n_cells, n_frames, a)
     mu_e, mu_q, cov = manifold_product(means_e, quats, prec, weights)
     np_e, np_q, np_cov = _numpy(monkeypatch, manifold_product, means_e, quats, prec, weights)
     assert kernel_calls == [n_cells]  # the kernel ran, the twin did not reach it
@@ -87,7 +65,7 @@ def test_kernel_equals_the_numpy_twin_and_the_per_cell_reference(
 
 def test_the_sign_of_a_factor_changes_nothing():
     rng = np.random.default_rng(5)
-    means_e, quats, prec, weights = _factors(rng, 20, 3, 4)
+    means_e, quats, prec, weights = pose_factors(rng, 20, 3, 4)
     signs = rng.choice([-1.0, 1.0], size=quats.shape[:2] + (1,))
     mu_e, mu_q, cov = manifold_product(means_e, quats, prec, weights)
     e2, q2, cov2 = manifold_product(means_e, signs * quats, prec, weights)
@@ -101,7 +79,7 @@ def test_broadcast_entries_first_inputs_as_the_fusions_pass_them(monkeypatch):
     them in place, with the twin's results."""
     rng = np.random.default_rng(6)
     a, P, Q, T = 4, 2, 3, 5
-    means_e, quats, prec, _ = _factors(rng, Q * T, P, a)
+    means_e, quats, prec, _ = pose_factors(rng, Q * T, P, a)
     prec_T = prec[:T]  # per step, shared by the queries
     L = np.moveaxis(np.broadcast_to(prec_T, (Q, T, P, a + 3, a + 3)), (0, 1, 2), (-2, -1, -3))
     L = np.ascontiguousarray(L) * rng.uniform(0.5, 1.5, size=(P, Q, T))
@@ -124,7 +102,7 @@ def test_broadcast_entries_first_inputs_as_the_fusions_pass_them(monkeypatch):
 
 def test_a_singular_euclidean_precision_raises_as_in_the_twin(monkeypatch):
     rng = np.random.default_rng(7)
-    means_e, quats, prec, weights = _factors(rng, 6, 2, 3)
+    means_e, quats, prec, weights = pose_factors(rng, 6, 2, 3)
     weights[4] = 0.0  # cell 4: no precision at all
     with pytest.raises(ValueError, match="not symmetric positive definite"):
         manifold_product(means_e, quats, prec, weights)

@@ -289,23 +289,13 @@ def test_manifold_product_is_the_per_cell_gauss_newton(n_frames):
     """The entry-by-entry product (Euclidean block eliminated, Schur complement kept once steps
     are small) against benchmarks/reference_pose.py's Gauss-Newton, one cell at a time, on
     orientations around half a turn and elsewhere, either sign, position-orientation coupling."""
+    from _pose_factors import pose_factors
+
     from benchmarks.reference_pose import pose_product
     from sklearn_tpgmr._pose_fusion import manifold_product
 
     rng = np.random.default_rng(11)
-    N, P, a = 24, n_frames, 4
-    centre = Rotation.from_rotvec(np.r_[[[0.0, np.pi - 1e-3, 0.0]] * 12, rng.normal(size=(12, 3))])
-    quats = np.stack(
-        [
-            (centre * Rotation.from_rotvec(0.3 * rng.normal(size=(N, 3)))).as_quat()
-            for _ in range(P)
-        ],
-        axis=1,
-    ) * rng.choice([-1.0, 1.0], size=(N, P, 1))
-    means_e = rng.normal(size=(N, P, a))
-    X = rng.normal(scale=0.4, size=(N, P, a + 3, a + 3))
-    prec = np.linalg.inv(X @ np.swapaxes(X, -1, -2) + 0.05 * np.eye(a + 3))
-    weights = rng.uniform(0.3, 2.0, size=(N, P))
+    means_e, quats, prec, weights = pose_factors(rng, 24, n_frames, 4, zero_weights=False)
     mu_e, mu_q, cov = manifold_product(means_e, quats, prec, weights)
     ref_e, ref_q, ref_cov = pose_product(means_e, quats, prec, weights)
     # Both stop once the largest step of their batch is below 1e-12 rad; the slowest cells
