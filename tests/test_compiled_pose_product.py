@@ -2,6 +2,8 @@
 NumPy twin (``_manifold_product.product_soa`` with ``SKLEARN_TPGMR_NUMBA=0``) and against the
 per-cell Gauss-Newton of ``benchmarks/reference_pose.pose_product``."""
 
+import math
+
 import numpy as np
 import pytest
 from _pose_factors import pose_factors
@@ -61,6 +63,98 @@ def test_kernel_equals_the_numpy_twin_and_the_per_cell_reference(
     assert np.abs(cov - ref_cov).max() < 1e-10 * np.abs(ref_cov).max()
     e2, q2, none = manifold_product(means_e, quats, prec, weights, return_cov=False)
     assert none is None and np.array_equal(e2, mu_e) and np.array_equal(q2, mu_q)
+
+
+def _block():
+    from sklearn_tpgmr._compiled.pose_product import BLOCK
+
+    return BLOCK
+
+
+@pytest.mark.parametrize("n_frames", [1, 2, 3, 4])
+@pytest.mark.parametrize("a", [1, 2, 3, 4, 5])
+def test_blocks_of_cells_equal_the_numpy_twin(monkeypatch, kernel_calls, a, n_frames):
+    """The kernel works in blocks of cells: two full blocks and a part-filled one (a cell count
+    no multiple of the block), every ``a`` and ``P`` the pose model can pass."""
+    n_cells = 2 * _block() + 5
+    rng = np.random.default_rng(10 * a + n_frames)
+    means_e, quats, prec, weights = pose_factors(rng, n_cells, n_frames, a, n_frames > 1)
+    mu_e, mu_q, cov = manifold_product(means_e, quats, prec, weights)
+    np_e, np_q, np_cov = _numpy(monkeypatch, manifold_product, means_e, quats, prec, weights)
+    assert kernel_calls == [n_cells]
+    assert np.abs(mu_e - np_e).max() < 1e-12 * max(1.0, np.abs(np_e).max())
+    assert np.abs(mu_q - np_q).max() < 1e-12
+    assert np.abs(cov - np_cov).max() < 1e-12 * np.abs(np_cov).max()
+    # The per-cell reference on the last, part-filled block.
+    last = slice(2 * _block(), n_cells)
+    ref_e, ref_q, ref_cov = pose_product(means_e[last], quats[last], prec[last], weights[last])
+    assert np.abs(mu_e[last] - ref_e).max() < 1e-10
+    assert geodesic_angle(mu_q[last], ref_q).max() < 1e-10
+    assert np.abs(cov[last] - ref_cov).max() < 1e-10 * np.abs(ref_cov).max()
+
+
+@pytest.mark.parametrize("n_cells", [_block() - 1, _block(), _block() + 1])
+def test_a_cell_count_at_the_block_size(monkeypatch, n_cells):
+    rng = np.random.default_rng(n_cells)
+    factors = pose_factors(rng, n_cells, 2, 4)
+    out = manifold_product(*factors)
+    twin = _numpy(monkeypatch, manifold_product, *factors)
+    assert np.abs(out[0] - twin[0]).max() < 1e-12 * max(1.0, np.abs(twin[0]).max())
+    assert np.abs(out[1] - twin[1]).max() < 1e-12
+    assert np.abs(out[2] - twin[2]).max() < 1e-12 * np.abs(twin[2]).max()
+
+
+def test_a_singular_cell_in_a_later_block_raises_as_in_the_twin(monkeypatch):
+    rng = np.random.default_rng(8)
+    means_e, quats, prec, weights = pose_factors(rng, 2 * _block() + 3, 3, 4)
+    weights[_block() + 7] = 0.0  # a cell of the second block: no precision at all
+    with pytest.raises(ValueError, match="not symmetric positive definite"):
+        manifold_product(means_e, quats, prec, weights)
+    with pytest.raises(ValueError, match="not symmetric positive definite"):
+        _numpy(monkeypatch, manifold_product, means_e, quats, prec, weights)
+    prec[_block() + 9, 1, 0, 0] = np.nan  # a NaN Euclidean precision fails the same way
+    weights[_block() + 7] = 1.0
+    with pytest.raises(ValueError, match="not symmetric positive definite"):
+        manifold_product(means_e, quats, prec, weights)
+    with pytest.raises(ValueError, match="not symmetric positive definite"):
+        _numpy(monkeypatch, manifold_product, means_e, quats, prec, weights)
+
+
+def test_a_nan_orientation_precision_in_one_cell_gives_the_twins_nans(monkeypatch):
+    """A NaN orientation block makes that cell's step NaN, which stops the batch (NumPy's max
+    keeps a NaN): the kernel stops where the twin does, with NaN where the twin has NaN."""
+    rng = np.random.default_rng(9)
+    means_e, quats, prec, weights = pose_factors(rng, _block() + 10, 2, 3)
+    prec[_block() + 2, 0, 4, 4] = np.nan
+    out = manifold_product(means_e, quats, prec, weights)
+    twin = _numpy(monkeypatch, manifold_product, means_e, quats, prec, weights)
+    for x, y in zip(out, twin, strict=True):
+        assert np.array_equal(np.isnan(x), np.isnan(y)) and np.isnan(y).any()
+        ok = ~np.isnan(y)
+        assert np.abs(x[ok] - y[ok]).max() < 1e-12 * max(1.0, np.abs(y[ok]).max())
+
+
+def test_the_vectorised_half_angle_is_arctan2_to_an_ulp():
+    """The kernel's branch-free ``arctan2(s, w)`` for ``s, w >= 0`` (half-angles of rotations)
+    against the C library's, on every branch of its range reduction and at both ends."""
+    from sklearn_tpgmr._compiled.pose_product import _half_angle
+
+    rng = np.random.default_rng(11)
+    angle = np.r_[
+        np.linspace(0.0, np.pi / 2, 2001),
+        rng.uniform(0.0, np.pi / 2, 2000),
+        10.0 ** -rng.uniform(0, 300, 300),
+        np.pi / 2 - 10.0 ** -rng.uniform(0, 17, 300),
+        np.arctan([0.66, 2.41421356237309504880]),  # the reduction's thresholds
+    ]
+    scale = rng.uniform(0.5, 2.0, angle.size)
+    s, w = scale * np.sin(angle), scale * np.cos(angle)
+    ours = np.array([_half_angle(x, y) for x, y in zip(s, w, strict=True)])
+    libm = np.array([math.atan2(x, y) for x, y in zip(s, w, strict=True)])
+    assert (np.abs(ours - libm) <= np.spacing(libm)).all()  # measured: at most 1 ulp
+    assert _half_angle(0.0, 0.0) == 0.0 and _half_angle(0.0, 1.0) == 0.0
+    assert _half_angle(1.0, 0.0) == np.pi / 2
+    assert np.isnan(_half_angle(np.nan, 1.0)) and np.isnan(_half_angle(1.0, np.nan))
 
 
 def test_the_sign_of_a_factor_changes_nothing():

@@ -40,15 +40,28 @@ def product_cells(me, mq, lee, leo, loo, index, tol, max_iter, rebuild_above, ou
     """
     a, P, n_cells, B = me.shape[0], me.shape[1], index.shape[1], BLOCK
     n_blocks = (n_cells + B - 1) // B
-    # Kept per block: the Euclidean block eliminated, the orientations, estimate and step matrix.
-    L, inv, mu0 = (
-        np.empty((n_blocks, a, a, B)),
-        np.empty((n_blocks, a, B)),
-        np.empty((n_blocks, a, B)),
-    )
-    yT, avec = np.empty((n_blocks, P, 3, a, B)), np.empty((n_blocks, P, 3, B))
-    C, q = np.empty((n_blocks, P, P, 3, 3, B)), np.empty((n_blocks, P, 4, B))
-    mu, G = np.empty((n_blocks, 4, B)), np.empty((n_blocks, 3, 3, B))
+    # Kept per block: the Euclidean block eliminated, the orientations, estimate and step matrix,
+    # carved from one buffer: freed, one buffer stays in the allocator's heap for the next call,
+    # where separate arrays went back to the system each time (page faults: a third of the time).
+    per_cell = a * a + 2 * a + 3 * P * a + 3 * P + 9 * P * P + 4 * P + 4 + 9
+    state, o = np.empty(n_blocks * B * per_cell), 0
+    L = state[o : o + n_blocks * a * a * B].reshape((n_blocks, a, a, B))
+    o += L.size
+    inv = state[o : o + n_blocks * a * B].reshape((n_blocks, a, B))
+    o += inv.size
+    mu0 = state[o : o + n_blocks * a * B].reshape((n_blocks, a, B))
+    o += mu0.size
+    yT = state[o : o + n_blocks * P * 3 * a * B].reshape((n_blocks, P, 3, a, B))
+    o += yT.size
+    avec = state[o : o + n_blocks * P * 3 * B].reshape((n_blocks, P, 3, B))
+    o += avec.size
+    C = state[o : o + n_blocks * P * P * 9 * B].reshape((n_blocks, P, P, 3, 3, B))
+    o += C.size
+    q = state[o : o + n_blocks * P * 4 * B].reshape((n_blocks, P, 4, B))
+    o += q.size
+    mu = state[o : o + n_blocks * 4 * B].reshape((n_blocks, 4, B))
+    o += mu.size
+    G = state[o : o + n_blocks * 9 * B].reshape((n_blocks, 3, 3, B))
     # One block's inputs, residual, its parts and matrices.
     idx = np.empty((5, B), dtype=np.int64)
     c_me, c_ee, c_eo, c_oo = (
@@ -268,11 +281,48 @@ def _relative(k, nb, mu, q, r, u, half, s):
             x, y, z, w = sign * x, sign * y, sign * z, sign * w
             r[p, 0, b], r[p, 1, b], r[p, 2, b], r[p, 3, b] = x, y, z, w
             s[p, b] = np.sqrt(x * x + y * y + z * z)
-        for b in range(nb):  # no vector arctan2: a loop of its own
-            half[p, b] = np.arctan2(s[p, b], r[p, 3, b])
-        for b in range(nb):
+            half[p, b] = _half_angle(s[p, b], w)
             f = 2.0 * half[p, b] / max(s[p, b], 1e-300)
             u[p, 0, b], u[p, 1, b], u[p, 2, b] = r[p, 0, b] * f, r[p, 1, b] * f, r[p, 2, b] * f
+
+
+# Cephes' arctangent (Moshier), ``atan(t) = t + t³ P(t²) / Q(t²)`` for ``|t| <= 0.66``.
+_ATAN_P = (
+    -8.750608600031904122785e-1,
+    -1.615753718733365076637e1,
+    -7.500855792314704667340e1,
+    -1.228866684490136173410e2,
+    -6.485021904942025371773e1,
+)
+_ATAN_Q = (
+    2.485846490142306297962e1,
+    1.650270098316988542046e2,
+    4.328810604912902668951e2,
+    4.853903996359136964868e2,
+    1.945506571482613964425e2,
+)
+_MOREBITS = 6.123233995736765886130e-17  # π/2 - float(π/2)
+_TAN_3PI_8 = 2.41421356237309504880
+
+
+@helper
+def _half_angle(s, w):
+    """``arctan2(s, w)`` for ``s, w >= 0`` to an ulp or two, branch-free so that a loop over
+    cells vectorises (there is no vector ``arctan2`` here, and the scalar one was 45 % of the
+    kernel): ``t = s / w`` reduced to ``|t| <= 0.66`` by ``atan t = π/2 - atan(1 / t)`` and
+    ``π/4 + atan((t - 1) / (t + 1))`` (Cephes' ``atan``). A NaN stays a NaN."""
+    large = s > _TAN_3PI_8 * w
+    small = s <= 0.66 * w
+    num = -w if large else (s if small else s - w)
+    den = s if large else (w if small else s + w)
+    base = np.pi / 2 if large else (0.0 if small else np.pi / 4)
+    extra = _MOREBITS if large else (0.0 if small else 0.5 * _MOREBITS)
+    t = num / (den if den > 0 else 1.0)  # s = w = 0: t = 0, the angle 0
+    z = t * t
+    p = (((_ATAN_P[0] * z + _ATAN_P[1]) * z + _ATAN_P[2]) * z + _ATAN_P[3]) * z + _ATAN_P[4]
+    q = ((((z + _ATAN_Q[0]) * z + _ATAN_Q[1]) * z + _ATAN_Q[2]) * z + _ATAN_Q[3]) * z
+    q += _ATAN_Q[4]
+    return base + ((t * (z * p / q) + t) + extra)
 
 
 @helper
