@@ -82,14 +82,16 @@ def reproduce_in_chunks(run, n_queries, step, n_jobs, out_shape, return_cov, cov
 
     ``run`` returns ``(mean, cov)`` for its chunk; chunks run through joblib threads when
     ``n_jobs`` asks for more than one (``None`` keeps them in this process, even inside a joblib
-    context: they are too fine-grained to send to other workers). ``cov_dim``: the size of the
+    context: they are too fine-grained to send to other workers), their results copied into
+    the output as they arrive (never a list of them all). ``cov_dim``: the size of the
     covariances when it is not the states' (a pose model's tangent space).
     """
     starts = range(0, n_queries, step)
     if n_jobs is None or effective_n_jobs(n_jobs) == 1:
         parts = map(run, starts)
     else:
-        parts = Parallel(n_jobs=n_jobs, prefer="threads")(delayed(run)(i) for i in starts)
+        parallel = Parallel(n_jobs=n_jobs, prefer="threads", return_as="generator")
+        parts = parallel(delayed(run)(i) for i in starts)
     n_steps, d = out_shape
     mean = np.empty((n_queries, n_steps, d))
     e = d if cov_dim is None else cov_dim

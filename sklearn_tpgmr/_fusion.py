@@ -418,6 +418,10 @@ class ProductFusion:
             moved = np.tile(moved, (1, 1, 1, 1, n, 1))
         return {**state, "basis": np.tile(state["basis"], (1, n))}, moved
 
+    def frame_terms(self, B, c):
+        """What :meth:`move` takes of the frames: their inverses, as they are."""
+        return B, c
+
     def move(self, state, B, c):
         """``[Λ | η]`` moved by frame inverses ``(Q, S, P, ...)``: ``(D, D+1, K, Q, S, P)``."""
         R = _homogeneous(B, c)  # (Q, S, P, D+1, D+1)
@@ -466,6 +470,10 @@ class GMRFusion:
             C = np.tile(C, (1, n, 1, 1, 1))
         table = np.tile(table, (1, 1, n))
         return {**state, "table": table}, (C, table)
+
+    def frame_terms(self, B, c):
+        """What :meth:`move` takes of the frames: their inverses, as they are."""
+        return B, c
 
     def move(self, state, B, c):
         """The linear maps of the frames ``(Q, S, E, P, E)``, with the GMR outputs to move."""

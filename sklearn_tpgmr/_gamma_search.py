@@ -76,7 +76,7 @@ class _GammaCost(_CostRecord):
         self.model, self.X = model, X
         self.kernel = model._kernel()  # the pose model's with orientation set
         self.state = model._reproduction_
-        self.moved = self.kernel.move(self.state, *frame_maps(frames))
+        self.moved = self.kernel.move(self.state, *self.kernel.frame_terms(*frame_maps(frames)))
         K, P, D = model.means_.shape
         per_gamma = X.shape[0] * self.kernel.doubles_per_query(
             K, P, D, X.shape[1], True, frames.ndim == 5

@@ -67,7 +67,7 @@ class PoseGMRFusion:
             "me": np.ascontiguousarray(np.swapaxes(m_e, 1, 2)),  # (P, a, T)
             "mq": np.ascontiguousarray(np.swapaxes(m_q, 1, 2)),  # (P, 4, T)
             "ee": np.ascontiguousarray(prec[..., lower[0], lower[1]].swapaxes(1, 2)),  # (P, ., T)
-            "eo": np.ascontiguousarray(np.moveaxis(prec[..., :a, a:], 1, -1)).reshape(P, a, 3 * T),
+            "eo": np.ascontiguousarray(np.moveaxis(prec[..., :a, a:], 1, -1).swapaxes(1, 2)),
             "oo": np.ascontiguousarray(np.moveaxis(prec[..., a:, a:], (0, 1), (-2, -1)))[
                 :, :, :, None
             ],  # (3, 3, P, 1, T)
@@ -104,19 +104,20 @@ class PoseGMRFusion:
         lower, diagonal, full = _lower(a)
         kron = kron[..., lower[0], lower[1], :, :][..., lower[0], lower[1]]
         kron[..., diagonal, :] *= 0.5  # Λ_kk counted once
-        # Every entry of Λ' (both triangles) from the lower one of Λ: (Q, P, a a, T).
-        ee = np.swapaxes(kron, -1, -2)[..., full, :] @ state["ee"]
-        eo = np.swapaxes(B, -1, -2) @ state["eo"]  # (Q, P, a, 3 T)
-        me = A @ state["me"] + b[..., None]  # (Q, P, a, T)
-        mq = _left_matrix(qA) @ state["mq"]  # (Q, P, 4, T)
-        first = np.ascontiguousarray  # entries first (a copy costs less than strided sums)
-        return (
-            first(np.moveaxis(me, (0, 2), (2, 0))),
-            first(np.moveaxis(mq, (0, 2), (2, 0))),
-            first(np.moveaxis(ee.reshape(Q, P, a, a, T), (0, 1), (3, 2))),  # (a, a, P, Q, T)
-            first(np.moveaxis(eo.reshape(Q, P, a, 3, T), (0, 1), (3, 2))),
-            state["oo"],
-        )
+        # Each product written where product_soa reads it, entries first (a, ., P, Q, T): the
+        # output views' rows are contiguous over the steps, as the matrix products want them.
+        me, mq = np.empty((a, P, Q, T)), np.empty((4, P, Q, T))
+        ee, eo = np.empty((a, a, P, Q, T)), np.empty((a, 3, P, Q, T))
+        # Every entry of Λ' (both triangles) from the lower one of Λ.
+        full_rows = np.swapaxes(kron, -1, -2)[..., full, :]
+        np.matmul(full_rows, state["ee"], out=ee.reshape(a * a, P, Q, T).transpose(2, 1, 0, 3))
+        # Λ'_eo = Bᵀ Λ_eo, for each rotation coordinate j: (Q, P, 3, a, T).
+        np.matmul(np.swapaxes(B, -1, -2)[:, :, None], state["eo"], out=eo.transpose(3, 2, 1, 0, 4))
+        out = me.transpose(2, 1, 0, 3)
+        np.matmul(A, state["me"], out=out)  # (Q, P, a, T)
+        out += b[..., None]
+        np.matmul(_left_matrix(qA), state["mq"], out=mq.transpose(2, 1, 0, 3))
+        return me, mq, ee, eo, state["oo"]
 
     def fuse(self, state, moved, weights, return_cov):
         """Canonical means ``(Q, T, e)``, ``(Q, T, 4)`` and covariances of the product."""

@@ -108,10 +108,10 @@ def pose_score_samples(estimator, X, frames, times):
 class PoseKernel:
     """A pose reproduction kernel with the interface of :mod:`sklearn_tpgmr._fusion`'s.
 
-    ``prepare`` / ``at_times`` take the fitted arrays in the user's layout; ``move`` takes the
-    inverse frames ``B = A⁻¹`` and ``c = B b`` ``(Q, S, P, ...)``; ``fuse`` returns states
-    ``(Q, T, n_features)`` (quaternions sign-continuous over time) and tangent covariances
-    ``(Q, T, n_features - 1, n_features - 1)``.
+    ``prepare`` / ``at_times`` take the fitted arrays in the user's layout; ``frame_terms`` the
+    inverse frames ``B = A⁻¹`` and ``c = B b`` ``(Q, S, P, ...)``, ``move`` its output; ``fuse``
+    returns states ``(Q, T, n_features)`` (quaternions sign-continuous over time) and tangent
+    covariances ``(Q, T, n_features - 1, n_features - 1)``.
     """
 
     def __init__(self, fusion, layout):
@@ -133,8 +133,10 @@ class PoseKernel:
         model = _canonical_model(self.layout, means, covariances, reg_covar)
         return self.base.at_times(state, self.layout, weights, *model, times)
 
-    def move(self, state, B, c):
-        """The model moved by frames given by their inverses (the Euclidean blocks' inverses)."""
+    def frame_terms(self, B, c):
+        """What :meth:`move` takes of the frames given by their inverses ``(Q, S, P, ...)``:
+        the Euclidean blocks ``A``, ``b``, their rotations ``q_A`` and ``B = A⁻¹``, queries
+        first; checked and computed once per ``predict``, sliced per chunk of queries."""
         layout = self.layout
         q, e = layout.quat, layout.eucl
         off = max(
@@ -151,7 +153,10 @@ class PoseKernel:
         B = B[..., e[:, None], e]
         A = np.linalg.inv(B)
         b = np.einsum("...ij,...j->...i", A, c[..., e])
-        qA = polar_rotation(A[..., :3, :3])
+        return A, b, polar_rotation(A[..., :3, :3]), B
+
+    def move(self, state, A, b, qA, B):
+        """The model moved by the frames' :meth:`frame_terms`."""
         return self.base.move(state, A, b, qA, B)
 
     def fuse(self, state, moved, weights, return_cov):

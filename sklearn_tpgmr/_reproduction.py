@@ -81,15 +81,16 @@ class ReproductionMixin:
             out = _few_queries.reproduce(state, B, c, weights, return_cov)
             if out is not None:
                 return out
+        # What the kernel takes of the frames (inverses; a pose kernel's rotations too), for
+        # every query at once: per chunk, only slices.
+        terms = kernel.frame_terms(*frame_maps(frames, inverse))
         step = Q if Q == 1 else self._chunk_size(frames, times, weights)
         if Q <= step:
-            moved = kernel.move(state, *frame_maps(frames, inverse))
-            return kernel.fuse(state, moved, weights, return_cov)
+            return kernel.fuse(state, kernel.move(state, *terms), weights, return_cov)
 
         def run(start):
             part = slice(start, start + step)
-            inv = None if inverse is None else (inverse[0][part], inverse[1][part])
-            moved = kernel.move(state, *frame_maps(frames[part], inv))
+            moved = kernel.move(state, *(x[part] for x in terms))
             return kernel.fuse(state, moved, weights, return_cov)
 
         d = self.n_features_in_

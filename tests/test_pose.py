@@ -220,6 +220,34 @@ def test_bad_pose_input_is_refused_with_the_argument_named(pick):
         model.predict(mirrored)
 
 
+@pytest.mark.parametrize("fusion", ["product", "gmr"])
+@pytest.mark.parametrize("n_jobs", [None, 2])
+def test_a_bad_frame_in_the_last_chunk_is_refused_before_any_chunk_runs(
+    pick, fusion, n_jobs, monkeypatch
+):
+    """The frames' rotations and checks are computed once for every query, before the chunks
+    (batch_size=3 on 8 queries: the bad one alone in the last chunk), so no chunk is moved."""
+    from sklearn_tpgmr._pose_model import POSE_FUSIONS
+
+    model = TPGMR(n_components=3, orientation=3, fusion=fusion, batch_size=3, n_jobs=n_jobs)
+    model.fit(pick.X, pick.frames)
+    queries = make_pick(n_demos=8, n_steps=10, random_state=7).frames
+    moved = []
+    base = POSE_FUSIONS[fusion]
+    monkeypatch.setattr(base, "move", lambda *args: moved.append(1) or type(base).move(base, *args))
+    assert model.predict(queries).shape == (8, pick.X.shape[1], 8) and len(moved) == 3
+    moved.clear()
+    bad = queries.copy()
+    bad[-1, 1, 5, 0] = 0.25  # a quaternion row coupled to a position
+    with pytest.raises(ValueError, match=r"quaternion columns \[3, 4, 5, 6\]"):
+        model.predict(bad)
+    mirrored = queries.copy()
+    mirrored[-1, 0, 0, :3] *= -1.0
+    with pytest.raises(ValueError, match="positive determinant"):
+        model.predict(mirrored)
+    assert moved == []
+
+
 def test_sawyer_adapter_emits_and_writes_back_quaternions(tmp_path, pick):
     n, T = pick.X.shape[:2]
     t = np.linspace(0.0, 2.0, T)

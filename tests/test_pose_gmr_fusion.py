@@ -100,7 +100,9 @@ def test_gmr_fusion_with_per_step_weights_is_the_weighted_per_cell_product(model
     state = model._reproduction_
     T = state["means_e"].shape[1]
     weights = rng.uniform(0.2, 3.0, size=(T, 3))
-    y, cov = kernel.fuse(state, kernel.move(state, *frame_maps(queries)), weights, True)
+    y, cov = kernel.fuse(
+        state, kernel.move(state, *kernel.frame_terms(*frame_maps(queries))), weights, True
+    )
     ref_e, ref_q, ref_cov = _reference(model, queries, weights)
     assert np.abs(y[..., EUCL] - ref_e).max() < 1e-10
     assert geodesic_angle(y[..., QUAT], ref_q).max() < 1e-10
