@@ -19,10 +19,14 @@ Why blocks: the entries (``a`` Euclidean, ``P`` frames, 3 rotation coordinates) 
 only at run time, so loops over them are short and do not vectorise; a cell's arithmetic is the
 same in every cell. So the cells go in blocks of :data:`BLOCK`, every array of the state and the
 scratch has the block's cells last, and every helper's innermost loop runs over them, branch-free
-(selects, not ``if``), which the compiler turns into SIMD instructions. ``arctan2``, ``sin`` and
-``cos`` have no vector form here (no SVML), so they run in loops of their own. The operations
-are the per-cell kernel's, in the same order, so the results are bit-for-bit the same. The
-helpers are compiled without reference counting (:func:`~sklearn_tpgmr._compiled.helper`).
+(selects, not ``if``), which the compiler turns into SIMD instructions. A part-filled last block
+repeats its last cell, so that every loop runs :data:`BLOCK` cells, a count known when compiling
+(no remainder loops: a quarter less compile time). ``sin`` and ``cos`` have no vector form here
+(no SVML), so they run in a loop of their own; ``arctan2`` is a branch-free rational function
+(:func:`_half_angle`, within an ulp). Otherwise the operations are those of the per-cell kernel
+this one replaced, in the same order: the results differ from its by the half-angles' ulps
+(measured: 1.3e-16 on the pick task). The helpers are compiled without reference counting
+(:func:`~sklearn_tpgmr._compiled.helper`).
 """
 
 import numpy as np
@@ -91,33 +95,32 @@ def product_cells(me, mq, lee, leo, loo, index, tol, max_iter, rebuild_above, ou
         c0 = k * B
         nb = min(B, n_cells - c0)
         _load_block(me, mq, lee, leo, loo, index, c0, nb, idx, c_me, c_ee, c_eo, c_oo, q, k)
-        if not _eliminate(k, nb, c_me, c_ee, c_eo, c_oo, L, inv, mu0, yT, avec, C, F, x, w1):
+        if not _eliminate(k, c_me, c_ee, c_eo, c_oo, L, inv, mu0, yT, avec, C, F, x, w1):
             return False
-        _start(k, nb, c_oo, q, mu)
+        _start(k, c_oo, q, mu)
     # Every cell steps until the largest step of all is small (the NumPy twin's iteration).
     previous, rebuild = -1.0, True  # no previous step yet
     for it in range(max_iter):
         largest = 0.0
         for k in range(n_blocks):
-            nb = min(B, n_cells - k * B)
-            _residual(k, nb, mu, q, C, avec, r, u, half, s, v, eta)
+            _residual(k, mu, q, C, avec, r, u, half, s, v, eta)
             if it == 0:  # Gauss-Newton's step, on the Schur complement
-                _transports(nb, r, R)
-                _schur(k, nb, R, C, T, S)
-                _inverse3(nb, S, G, k, 1.0)
+                _transports(r, R)
+                _schur(k, R, C, T, S)
+                _inverse3(S, G, k, 1.0)
             elif rebuild:  # Newton's
-                _jacobian(k, nb, r, u, half, s, v, C, R, N, M, T, S)
-                _inverse3(nb, S, G, k, -1.0)
-            largest = _step(k, nb, G, eta, step, largest)
-            _times_exp(k, nb, mu, step, w1, w2, w3)
+                _jacobian(k, r, u, half, s, v, C, R, N, M, T, S)
+                _inverse3(S, G, k, -1.0)
+            largest = _step(k, G, eta, step, largest)
+            _times_exp(k, mu, step, w1, w2, w3)
         if _converged(largest, previous, tol):
             break
         rebuild, previous = largest > rebuild_above, largest
     for k in range(n_blocks):
         c0 = k * B
         nb = min(B, n_cells - c0)
-        _relative(k, nb, mu, q, r, u, half, s)
-        _euclidean_mean(k, nb, L, inv, mu0, yT, u, x)
+        _relative(k, mu, q, r, u, half, s)
+        _euclidean_mean(k, L, inv, mu0, yT, u, x)
         for b in range(nb):
             for i in range(a):
                 out_e[i, c0 + b] = x[i, b]
@@ -130,129 +133,129 @@ def product_cells(me, mq, lee, leo, loo, index, tol, max_iter, rebuild_above, ou
 
 @helper
 def _load_block(me, mq, lee, leo, loo, index, c0, nb, idx, c_me, c_ee, c_eo, c_oo, q, k):
-    """Block ``k``'s means and precision blocks (cells ``c0`` to ``c0 + nb``), factors first and
-    cells last; its orientations into ``q[k]``."""
+    """Block ``k``'s means and precision blocks (cells ``c0`` to ``c0 + nb``, the last repeated
+    to fill the block), factors first and cells last; its orientations into ``q[k]``."""
     a, P = me.shape[0], me.shape[1]
-    for i in range(5):
-        for b in range(nb):
-            idx[i, b] = index[i, c0 + b]
+    for i in range(5):  # a part-filled block repeats its last cell
+        for b in range(BLOCK):
+            idx[i, b] = index[i, c0 + min(b, nb - 1)]
     for p in range(P):
         for i in range(a):
-            for b in range(nb):
+            for b in range(BLOCK):
                 c_me[p, i, b] = me[i, p, idx[0, b]]
             for j in range(a):
-                for b in range(nb):
+                for b in range(BLOCK):
                     c_ee[p, i, j, b] = lee[i, j, p, idx[2, b]]
             for j in range(3):
-                for b in range(nb):
+                for b in range(BLOCK):
                     c_eo[p, i, j, b] = leo[i, j, p, idx[3, b]]
         for i in range(4):
-            for b in range(nb):
+            for b in range(BLOCK):
                 q[k, p, i, b] = mq[i, p, idx[1, b]]
         for i in range(3):
             for j in range(3):
-                for b in range(nb):
+                for b in range(BLOCK):
                     c_oo[p, i, j, b] = loo[i, j, p, idx[4, b]]
 
 
 @helper
-def _eliminate(k, nb, me, ee, eo, oo, L, inv, mu0, yT, avec, C, F, x, t):
+def _eliminate(k, me, ee, eo, oo, L, inv, mu0, yT, avec, C, F, x, t):
     """``_manifold_product.eliminate_euclidean`` for block ``k``: the Cholesky factor ``L`` of
     ``F = Σ_p Λ^p_ee`` (and its inverse diagonal), ``μ⁰``, ``y_pᵀ = (L⁻¹ Λ^p_eo)ᵀ``, ``a`` and
     ``C``; ``False`` where an ``F`` is not positive definite (``x``, ``t`` scratch)."""
     P, a = me.shape[0], me.shape[1]
     for i in range(a):
-        for b in range(nb):
+        for b in range(BLOCK):
             x[i, b] = 0.0
         for j in range(a):
-            for b in range(nb):
+            for b in range(BLOCK):
                 F[i, j, b] = 0.0
     for p in range(P):
         for i in range(a):
             for j in range(a):
-                for b in range(nb):
+                for b in range(BLOCK):
                     F[i, j, b] += ee[p, i, j, b]
                     x[i, b] += ee[p, i, j, b] * me[p, j, b]
     for j in range(a):  # Cholesky
-        for b in range(nb):
+        for b in range(BLOCK):
             t[b] = F[j, j, b]
         for m in range(j):
-            for b in range(nb):
+            for b in range(BLOCK):
                 t[b] -= L[k, j, m, b] * L[k, j, m, b]
-        for b in range(nb):
+        for b in range(BLOCK):
             if not t[b] > 0:  # NaN fails too
                 return False
-        for b in range(nb):
+        for b in range(BLOCK):
             L[k, j, j, b] = np.sqrt(t[b])
             inv[k, j, b] = 1.0 / L[k, j, j, b]
         for i in range(j + 1, a):
-            for b in range(nb):
+            for b in range(BLOCK):
                 t[b] = F[i, j, b]
             for m in range(j):
-                for b in range(nb):
+                for b in range(BLOCK):
                     t[b] -= L[k, i, m, b] * L[k, j, m, b]
-            for b in range(nb):
+            for b in range(BLOCK):
                 L[k, i, j, b] = t[b] * inv[k, j, b]
-    _forward(k, nb, L, inv, x)
-    _back(k, nb, L, inv, x)
+    _forward(k, L, inv, x)
+    _back(k, L, inv, x)
     for m in range(a):
-        for b in range(nb):
+        for b in range(BLOCK):
             mu0[k, m, b] = x[m, b]
     for p in range(P):
         for j in range(3):
             for m in range(a):
-                for b in range(nb):
+                for b in range(BLOCK):
                     x[m, b] = eo[p, m, j, b]
-            _forward(k, nb, L, inv, x)
-            for b in range(nb):
+            _forward(k, L, inv, x)
+            for b in range(BLOCK):
                 t[b] = 0.0
             for m in range(a):
-                for b in range(nb):
+                for b in range(BLOCK):
                     yT[k, p, j, m, b] = x[m, b]
                     t[b] += eo[p, m, j, b] * (me[p, m, b] - mu0[k, m, b])
-            for b in range(nb):
+            for b in range(BLOCK):
                 avec[k, p, j, b] = t[b]
     for p in range(P):
         for q in range(P):
             for i in range(3):
                 for j in range(3):
-                    for b in range(nb):
+                    for b in range(BLOCK):
                         C[k, p, q, i, j, b] = oo[p, i, j, b] if p == q else 0.0
                     for m in range(a):
-                        for b in range(nb):
+                        for b in range(BLOCK):
                             C[k, p, q, i, j, b] -= yT[k, p, i, m, b] * yT[k, q, j, m, b]
     return True
 
 
 @helper
-def _forward(k, nb, L, inv, x):
+def _forward(k, L, inv, x):
     """``x ← L⁻¹ x`` for each cell of block ``k``, ``L`` lower triangular with inverse diagonal
     ``inv[k]``."""
     for i in range(x.shape[0]):
         for m in range(i):
-            for b in range(nb):
+            for b in range(BLOCK):
                 x[i, b] -= L[k, i, m, b] * x[m, b]
-        for b in range(nb):
+        for b in range(BLOCK):
             x[i, b] *= inv[k, i, b]
 
 
 @helper
-def _back(k, nb, L, inv, x):
+def _back(k, L, inv, x):
     """``x ← L⁻ᵀ x`` for each cell of block ``k``."""
     d = x.shape[0]
     for i in range(d - 1, -1, -1):
         for m in range(i + 1, d):
-            for b in range(nb):
+            for b in range(BLOCK):
                 x[i, b] -= L[k, m, i, b] * x[m, b]
-        for b in range(nb):
+        for b in range(BLOCK):
             x[i, b] *= inv[k, i, b]
 
 
 @helper
-def _start(k, nb, oo, q, mu):
+def _start(k, oo, q, mu):
     """``μ`` of block ``k`` at the factor with the most precise weighted orientation,
     ``argmax_p det Λ^p_oo`` (the first NaN, as NumPy's argmax)."""
-    for b in range(nb):
+    for b in range(BLOCK):
         start, best = 0, 0.0
         for p in range(oo.shape[0]):
             d = _det3(oo, p, b)
@@ -266,11 +269,11 @@ def _start(k, nb, oo, q, mu):
 
 
 @helper
-def _relative(k, nb, mu, q, r, u, half, s):
+def _relative(k, mu, q, r, u, half, s):
     """``r_p = μ⁻¹ ⊗ q_p`` (``w >= 0``), their rotation vectors ``u_p``, half-angles and sines
     (``_manifold_soa.rotation_vectors``) for the cells of block ``k``."""
     for p in range(q.shape[1]):
-        for b in range(nb):
+        for b in range(BLOCK):
             mx, my, mz, mw = mu[k, 0, b], mu[k, 1, b], mu[k, 2, b], mu[k, 3, b]
             qx, qy, qz, qw = q[k, p, 0, b], q[k, p, 1, b], q[k, p, 2, b], q[k, p, 3, b]
             x = mw * qx + mz * qy - my * qz - mx * qw
@@ -326,25 +329,25 @@ def _half_angle(s, w):
 
 
 @helper
-def _residual(k, nb, mu, q, C, avec, r, u, half, s, v, eta):
+def _residual(k, mu, q, C, avec, r, u, half, s, v, eta):
     """``_manifold_product.orientation_residual`` at ``μ``: ``η = Σ_p R_p v_p`` with
     ``v_p = a_p + Σ_q C_pq u_q``, and :func:`_relative`'s parts."""
-    _relative(k, nb, mu, q, r, u, half, s)
+    _relative(k, mu, q, r, u, half, s)
     P = q.shape[1]
     for i in range(3):
-        for b in range(nb):
+        for b in range(BLOCK):
             eta[i, b] = 0.0
     for p in range(P):
         for i in range(3):
-            for b in range(nb):
+            for b in range(BLOCK):
                 v[p, i, b] = avec[k, p, i, b]
             for m in range(P):
-                for b in range(nb):
+                for b in range(BLOCK):
                     t = v[p, i, b] + (
                         C[k, p, m, i, 0, b] * u[m, 0, b] + C[k, p, m, i, 1, b] * u[m, 1, b]
                     )
                     v[p, i, b] = t + C[k, p, m, i, 2, b] * u[m, 2, b]
-        for b in range(nb):
+        for b in range(BLOCK):
             # R_p v_p = v + c + r × c / (1 + w), c = r × v (_manifold_soa.rotate_half)
             x, y, z, w = r[p, 0, b], r[p, 1, b], r[p, 2, b], r[p, 3, b]
             v0, v1, v2 = v[p, 0, b], v[p, 1, b], v[p, 2, b]
@@ -357,11 +360,11 @@ def _residual(k, nb, mu, q, C, avec, r, u, half, s, v, eta):
 
 
 @helper
-def _transports(nb, r, R):
+def _transports(r, R):
     """``R_p = exp(u_p / 2) = I + [v]x + [v]x² / (1 + w)`` for ``r_p = (v, w)``, ``w >= 0``
     (``_manifold_soa.half_matrix``)."""
     for p in range(r.shape[0]):
-        for b in range(nb):
+        for b in range(BLOCK):
             x, y, z = r[p, 0, b], r[p, 1, b], r[p, 2, b]
             c = 1.0 / (1.0 + r[p, 3, b])
             xc, yc, zc = x * c, y * c, z * c
@@ -374,23 +377,23 @@ def _transports(nb, r, R):
 
 
 @helper
-def _schur(k, nb, R, C, T, S):
+def _schur(k, R, C, T, S):
     """``S = Σ_pq R_p C_pq R_qᵀ``, the orientation block's Schur complement of the precision
     transported by ``R`` (``T`` scratch)."""
     P = R.shape[0]
     for i in range(3):
         for j in range(3):
-            for b in range(nb):
+            for b in range(BLOCK):
                 S[i, j, b] = 0.0
     for m in range(P):
         for i in range(3):
             for j in range(3):
-                for b in range(nb):
+                for b in range(BLOCK):
                     T[i, j, b] = 0.0
         for p in range(P):  # T = Σ_p R_p C_pm
             for i in range(3):
                 for j in range(3):
-                    for b in range(nb):
+                    for b in range(BLOCK):
                         T[i, j, b] += (
                             R[p, i, 0, b] * C[k, p, m, 0, j, b]
                             + R[p, i, 1, b] * C[k, p, m, 1, j, b]
@@ -398,7 +401,7 @@ def _schur(k, nb, R, C, T, S):
                         )
         for i in range(3):
             for j in range(3):
-                for b in range(nb):
+                for b in range(BLOCK):
                     S[i, j, b] += (
                         T[i, 0, b] * R[m, j, 0, b]
                         + T[i, 1, b] * R[m, j, 1, b]
@@ -407,12 +410,12 @@ def _schur(k, nb, R, C, T, S):
 
 
 @helper
-def _jacobian(k, nb, r, u, half, s, v, C, R, N, M, T, J):
+def _jacobian(k, r, u, half, s, v, C, R, N, M, T, J):
     """``_manifold_product.newton_jacobian``: ``J = Σ_p R_p (½ [v_p]x M_p - Σ_q C_pq N_q)``
     (``T`` scratch); ``R`` receives the transports."""
     P = r.shape[0]
     for p in range(P):
-        for b in range(nb):
+        for b in range(BLOCK):
             h, w, sp = half[p, b], r[p, 3, b], s[p, b]
             theta2 = 4.0 * h * h
             alpha = h * w / max(sp, 1e-300) if sp > 0 else 1.0  # (θ/2) cot(θ/2)
@@ -425,21 +428,21 @@ def _jacobian(k, nb, r, u, half, s, v, C, R, N, M, T, J):
             m2 = beta + b2 - 0.5 * b1 - theta2 * beta * b2
             _poly_skew(u, p, b, theta2, 1.0, -0.5, beta, N)
             _poly_skew(u, p, b, theta2, 0.5, 0.5 * m1, 0.5 * m2, M)  # ½ M
-    _transports(nb, r, R)
+    _transports(r, R)
     for i in range(3):
         for j in range(3):
-            for b in range(nb):
+            for b in range(BLOCK):
                 J[i, j, b] = 0.0
     for p in range(P):
         for j in range(3):  # T = [v_p]x (½ M_p) - Σ_q C_pq N_q
-            for b in range(nb):
+            for b in range(BLOCK):
                 v0, v1, v2 = v[p, 0, b], v[p, 1, b], v[p, 2, b]
                 T[0, j, b] = v1 * M[p, 2, j, b] - v2 * M[p, 1, j, b]
                 T[1, j, b] = v2 * M[p, 0, j, b] - v0 * M[p, 2, j, b]
                 T[2, j, b] = v0 * M[p, 1, j, b] - v1 * M[p, 0, j, b]
             for m in range(P):
                 for i in range(3):
-                    for b in range(nb):
+                    for b in range(BLOCK):
                         T[i, j, b] -= (
                             C[k, p, m, i, 0, b] * N[m, 0, j, b]
                             + C[k, p, m, i, 1, b] * N[m, 1, j, b]
@@ -447,7 +450,7 @@ def _jacobian(k, nb, r, u, half, s, v, C, R, N, M, T, J):
                         )
         for i in range(3):
             for j in range(3):
-                for b in range(nb):
+                for b in range(BLOCK):
                     J[i, j, b] += (
                         R[p, i, 0, b] * T[0, j, b]
                         + R[p, i, 1, b] * T[1, j, b]
@@ -473,14 +476,14 @@ def _poly_skew(u, p, b, theta2, c0, c1, c2, out):
 
 
 @helper
-def _step(k, nb, G, eta, step, largest):
+def _step(k, G, eta, step, largest):
     """``step = G η`` for the cells of block ``k``; the largest of ``largest`` and their
     entries' magnitudes (a NaN stays, as in NumPy's max)."""
-    for b in range(nb):
+    for b in range(BLOCK):
         e0, e1, e2 = eta[0, b], eta[1, b], eta[2, b]
         for i in range(3):
             step[i, b] = G[k, i, 0, b] * e0 + G[k, i, 1, b] * e1 + G[k, i, 2, b] * e2
-    for b in range(nb):
+    for b in range(BLOCK):
         for i in range(3):
             size = abs(step[i, b])
             if size > largest or np.isnan(size):
@@ -489,16 +492,16 @@ def _step(k, nb, G, eta, step, largest):
 
 
 @helper
-def _times_exp(k, nb, mu, step, theta, sin, cos):
+def _times_exp(k, mu, step, theta, sin, cos):
     """``μ ← μ ⊗ exp(step)`` for the cells of block ``k`` (``theta``, ``sin``, ``cos``
     scratch)."""
-    for b in range(nb):
+    for b in range(BLOCK):
         theta[b] = np.sqrt(
             step[0, b] * step[0, b] + step[1, b] * step[1, b] + step[2, b] * step[2, b]
         )
-    for b in range(nb):  # no vector sin and cos: a loop of their own
+    for b in range(BLOCK):  # no vector sin and cos: a loop of their own
         sin[b], cos[b] = np.sin(0.5 * theta[b]), np.cos(0.5 * theta[b])
-    for b in range(nb):
+    for b in range(BLOCK):
         f = sin[b] / max(theta[b], 1e-300)  # step = 0: any factor
         ex, ey, ez, ew = step[0, b] * f, step[1, b] * f, step[2, b] * f, cos[b]
         x, y, z, w = mu[k, 0, b], mu[k, 1, b], mu[k, 2, b], mu[k, 3, b]
@@ -509,22 +512,22 @@ def _times_exp(k, nb, mu, step, theta, sin, cos):
 
 
 @helper
-def _euclidean_mean(k, nb, L, inv, mu0, yT, u, x):
+def _euclidean_mean(k, L, inv, mu0, yT, u, x):
     """``μ_e = μ⁰ + L⁻ᵀ Σ_p y_p u_p`` for the cells of block ``k`` into ``x``."""
     P, a = yT.shape[1], yT.shape[3]
     for m in range(a):
-        for b in range(nb):
+        for b in range(BLOCK):
             x[m, b] = 0.0
         for p in range(P):
-            for b in range(nb):
+            for b in range(BLOCK):
                 x[m, b] += (
                     yT[k, p, 0, m, b] * u[p, 0, b]
                     + yT[k, p, 1, m, b] * u[p, 1, b]
                     + yT[k, p, 2, m, b] * u[p, 2, b]
                 )
-    _back(k, nb, L, inv, x)
+    _back(k, L, inv, x)
     for m in range(a):
-        for b in range(nb):
+        for b in range(BLOCK):
             x[m, b] += mu0[k, m, b]
 
 
@@ -535,30 +538,30 @@ def _covariance(k, nb, c0, L, inv, yT, r, C, R, T, S, G, x, H, X, W, t, cov):
     rotations at the result; ``G[k]`` receives the orientation block; ``T``, ``S``, ``x``,
     ``H``, ``X``, ``W``, ``t`` scratch)."""
     P, a = yT.shape[1], yT.shape[3]
-    _transports(nb, r, R)
-    _schur(k, nb, R, C, T, S)
-    _inverse3(nb, S, G, k, 1.0)  # the orientation block
+    _transports(r, R)
+    _schur(k, R, C, T, S)
+    _inverse3(S, G, k, 1.0)  # the orientation block
     for i in range(3):  # column i of H = F⁻¹ Σ_p Λ^p_eo R_pᵀ = L⁻ᵀ Σ_p y_p R_pᵀ
         for m in range(a):
-            for b in range(nb):
+            for b in range(BLOCK):
                 x[m, b] = 0.0
             for p in range(P):
-                for b in range(nb):
+                for b in range(BLOCK):
                     acc = x[m, b] + (
                         yT[k, p, 0, m, b] * R[p, i, 0, b] + yT[k, p, 1, m, b] * R[p, i, 1, b]
                     )
                     x[m, b] = acc + yT[k, p, 2, m, b] * R[p, i, 2, b]
-        _back(k, nb, L, inv, x)
+        _back(k, L, inv, x)
         for m in range(a):
-            for b in range(nb):
+            for b in range(BLOCK):
                 H[m, i, b] = x[m, b]
     for j in range(a):  # column j of L⁻¹
         for m in range(a):
-            for b in range(nb):
+            for b in range(BLOCK):
                 x[m, b] = 1.0 if m == j else 0.0
-        _forward(k, nb, L, inv, x)
+        _forward(k, L, inv, x)
         for m in range(a):
-            for b in range(nb):
+            for b in range(BLOCK):
                 W[m, j, b] = x[m, b]
     for m in range(a):  # the cross block -H Σ_oo
         for i in range(3):
@@ -572,10 +575,10 @@ def _covariance(k, nb, c0, L, inv, yT, r, C, R, T, S, G, x, H, X, W, t, cov):
                 cov[a + i, m, c0 + b] = X[m, i, b]
     for i in range(a):  # the Euclidean block F⁻¹ + H Σ_oo Hᵀ
         for m in range(i + 1):
-            for b in range(nb):
+            for b in range(BLOCK):
                 t[b] = 0.0
             for j in range(a):
-                for b in range(nb):
+                for b in range(BLOCK):
                     t[b] += W[j, i, b] * W[j, m, b]
             for b in range(nb):
                 t_im = t[b] - (X[i, 0, b] * H[m, 0, b] + X[i, 1, b] * H[m, 1, b])
@@ -612,9 +615,9 @@ def _det3(M, p, b):
 
 
 @helper
-def _inverse3(nb, M, out, k, sign):
+def _inverse3(M, out, k, sign):
     """``out[k] = sign · M⁻¹`` for each 3 x 3 matrix ``M[:, :, b]``, by the adjugate."""
-    for b in range(nb):
+    for b in range(BLOCK):
         a00 = M[1, 1, b] * M[2, 2, b] - M[1, 2, b] * M[2, 1, b]
         a01 = M[0, 2, b] * M[2, 1, b] - M[0, 1, b] * M[2, 2, b]
         a02 = M[0, 1, b] * M[1, 2, b] - M[0, 2, b] * M[1, 1, b]
