@@ -12,6 +12,7 @@ eliminated exactly, once, through the Cholesky factor ``L`` of the summed Euclid
 (:func:`eliminate_euclidean`), and the orientation iterates alone on a 3-vector residual.
 """
 
+import functools
 import math
 
 import numpy as np
@@ -139,13 +140,15 @@ def _product_compiled(kernels, me, mq, L_ee, L_eo, L_oo, return_cov):
     a = me.shape[0]
     inputs = [(me, 2), (mq, 2), (L_ee, 3), (L_eo, 3), (L_oo, 3)]  # (array, first batch axis)
     batch = np.broadcast_shapes(*(x.shape[k:] for x, k in inputs))
-    n_cells = math.prod(batch)
-    index = np.empty((5, n_cells), dtype=np.int64)
-    flat = []
-    for i, (x, k) in enumerate(inputs):
+    flat, shapes = [], []
+    for x, k in inputs:
         x = x[tuple(_broadcast_cut(x, k))]
         flat.append(np.ascontiguousarray(x, dtype=float).reshape(x.shape[:k] + (-1,)))
-        index[i].reshape(batch)[...] = np.arange(flat[-1].shape[-1]).reshape(x.shape[k:])
+        shapes.append(x.shape[k:])
+    shapes = tuple(shapes)
+    small = math.prod(batch) <= _CACHED_CELLS  # the index of a predict's chunks: kept
+    index = _cached_cell_index(batch, shapes) if small else _cell_index(batch, shapes)
+    n_cells = index.shape[1]
     out_e, out_q = np.empty((a, n_cells)), np.empty((4, n_cells))
     cov = np.empty((a + 3, a + 3, n_cells if return_cov else 0))
     if not kernels.product_cells(*flat, index, FRECHET_TOL, _MAX_ITER, _REBUILD, out_e, out_q, cov):
@@ -155,6 +158,21 @@ def _product_compiled(kernels, me, mq, L_ee, L_eo, L_oo, return_cov):
         out_q.reshape((4,) + batch),
         cov.reshape((a + 3, a + 3) + batch) if return_cov else None,
     )
+
+
+def _cell_index(batch, shapes):
+    """Where each cell of ``batch`` finds each input of batch shape ``shapes[i]`` (broadcast to
+    it): ``(len(shapes), n_cells)``, never written (the kernel reads it)."""
+    index = np.empty((len(shapes), math.prod(batch)), dtype=np.int64)
+    for i, shape in enumerate(shapes):
+        index[i].reshape(batch)[...] = np.arange(math.prod(shape)).reshape(shape)
+    return index
+
+
+# Every chunk of a predict has the same layout: up to this many cells (a chunk's 3,200 and
+# more), the index is built once and kept (8 layouts of at most 2.6 MB each).
+_CACHED_CELLS = 2**16
+_cached_cell_index = functools.lru_cache(maxsize=8)(_cell_index)
 
 
 def _broadcast_cut(x, first):

@@ -113,9 +113,8 @@ class PoseGMRFusion:
         np.matmul(full_rows, state["ee"], out=ee.reshape(a * a, P, Q, T).transpose(2, 1, 0, 3))
         # Λ'_eo = Bᵀ Λ_eo, for each rotation coordinate j: (Q, P, 3, a, T).
         np.matmul(np.swapaxes(B, -1, -2)[:, :, None], state["eo"], out=eo.transpose(3, 2, 1, 0, 4))
-        out = me.transpose(2, 1, 0, 3)
-        np.matmul(A, state["me"], out=out)  # (Q, P, a, T)
-        out += b[..., None]
+        np.matmul(A, state["me"], out=me.transpose(2, 1, 0, 3))  # (Q, P, a, T)
+        me += b.transpose(2, 1, 0)[..., None]
         np.matmul(_left_matrix(qA), state["mq"], out=mq.transpose(2, 1, 0, 3))
         return me, mq, ee, eo, state["oo"]
 

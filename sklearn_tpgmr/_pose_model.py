@@ -117,11 +117,9 @@ class PoseKernel:
     def __init__(self, fusion, layout):
         self.base = POSE_FUSIONS[fusion]
         self.layout = layout
-        # The entries of A in a quaternion row or column, which must be the identity's.
-        d = layout.n_features
-        self._quat_block = np.zeros((d, d), dtype=bool)
-        self._quat_block[layout.quat] = self._quat_block[:, layout.quat] = True
-        self._quat_identity = np.eye(d)[self._quat_block]
+        # The quaternion rows and columns of A (four consecutive), which must be the identity's.
+        self._quat = slice(layout.start, layout.start + 4)
+        self._quat_rows = np.eye(layout.n_features)[self._quat]
 
     def prepare(self, weights, means, covariances, reg_covar, times):
         """The base kernel's state from the user-layout model."""
@@ -140,8 +138,9 @@ class PoseKernel:
         layout = self.layout
         q, e = layout.quat, layout.eucl
         off = max(
-            np.abs(B[..., self._quat_block] - self._quat_identity).max(initial=0.0),
-            np.abs(c[..., q]).max(initial=0.0),
+            np.abs(B[..., self._quat, :] - self._quat_rows).max(initial=0.0),
+            np.abs(B[..., :, self._quat] - self._quat_rows.T).max(initial=0.0),
+            np.abs(c[..., self._quat]).max(initial=0.0),
         )
         if off > 1e-9:
             raise ValueError(
