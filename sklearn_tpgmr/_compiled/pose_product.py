@@ -44,9 +44,10 @@ def product_cells(me, mq, lee, leo, loo, index, tol, max_iter, rebuild_above, ou
     """
     a, P, n_cells, B = me.shape[0], me.shape[1], index.shape[1], BLOCK
     n_blocks = (n_cells + B - 1) // B
-    # Kept per block: the Euclidean block eliminated, the orientations, estimate and step matrix,
-    # carved from one buffer: freed, one buffer stays in the allocator's heap for the next call,
-    # where separate arrays went back to the system each time (page faults: a third of the time).
+    # Kept per block: the Euclidean block eliminated, the orientations, estimate and step matrix
+    # (the helpers get one block's views: fewer indices, a quarter less compile time), carved
+    # from one buffer: freed, one buffer stays in the allocator's heap for the next call, where
+    # separate arrays went back to the system each time (page faults: a third of the time).
     per_cell = a * a + 2 * a + 3 * P * a + 3 * P + 9 * P * P + 4 * P + 4 + 9
     state, o = np.empty(n_blocks * B * per_cell), 0
     L = state[o : o + n_blocks * a * a * B].reshape((n_blocks, a, a, B))
@@ -94,47 +95,49 @@ def product_cells(me, mq, lee, leo, loo, index, tol, max_iter, rebuild_above, ou
     for k in range(n_blocks):
         c0 = k * B
         nb = min(B, n_cells - c0)
-        _load_block(me, mq, lee, leo, loo, index, c0, nb, idx, c_me, c_ee, c_eo, c_oo, q, k)
-        if not _eliminate(k, c_me, c_ee, c_eo, c_oo, L, inv, mu0, yT, avec, C, F, x, w1):
+        _load_block(me, mq, lee, leo, loo, index, c0, nb, idx, c_me, c_ee, c_eo, c_oo, q[k])
+        if not _eliminate(
+            c_me, c_ee, c_eo, c_oo, L[k], inv[k], mu0[k], yT[k], avec[k], C[k], F, x, w1
+        ):
             return False
-        _start(k, c_oo, q, mu)
+        _start(c_oo, q[k], mu[k])
     # Every cell steps until the largest step of all is small (the NumPy twin's iteration).
     previous, rebuild = -1.0, True  # no previous step yet
     for it in range(max_iter):
         largest = 0.0
         for k in range(n_blocks):
-            _residual(k, mu, q, C, avec, r, u, half, s, v, eta)
+            _residual(mu[k], q[k], C[k], avec[k], r, u, half, s, v, eta)
             if it == 0:  # Gauss-Newton's step, on the Schur complement
                 _transports(r, R)
-                _schur(k, R, C, T, S)
-                _inverse3(S, G, k, 1.0)
+                _schur(R, C[k], T, S)
+                _inverse3(S, G[k], 1.0)
             elif rebuild:  # Newton's
-                _jacobian(k, r, u, half, s, v, C, R, N, M, T, S)
-                _inverse3(S, G, k, -1.0)
-            largest = _step(k, G, eta, step, largest)
-            _times_exp(k, mu, step, w1, w2, w3)
+                _jacobian(r, u, half, s, v, C[k], R, N, M, T, S)
+                _inverse3(S, G[k], -1.0)
+            largest = _step(G[k], eta, step, largest)
+            _times_exp(mu[k], step, w1, w2, w3)
         if _converged(largest, previous, tol):
             break
         rebuild, previous = largest > rebuild_above, largest
     for k in range(n_blocks):
         c0 = k * B
         nb = min(B, n_cells - c0)
-        _relative(k, mu, q, r, u, half, s)
-        _euclidean_mean(k, L, inv, mu0, yT, u, x)
+        _relative(mu[k], q[k], r, u, half, s)
+        _euclidean_mean(L[k], inv[k], mu0[k], yT[k], u, x)
         for b in range(nb):
             for i in range(a):
                 out_e[i, c0 + b] = x[i, b]
             for i in range(4):
                 out_q[i, c0 + b] = mu[k, i, b]
         if cov.shape[2] > 0:
-            _covariance(k, nb, c0, L, inv, yT, r, C, R, T, S, G, x, H, X, W, w1, cov)
+            _covariance(nb, c0, L[k], inv[k], yT[k], r, C[k], R, T, S, G[k], x, H, X, W, w1, cov)
     return True
 
 
 @helper
-def _load_block(me, mq, lee, leo, loo, index, c0, nb, idx, c_me, c_ee, c_eo, c_oo, q, k):
-    """Block ``k``'s means and precision blocks (cells ``c0`` to ``c0 + nb``, the last repeated
-    to fill the block), factors first and cells last; its orientations into ``q[k]``."""
+def _load_block(me, mq, lee, leo, loo, index, c0, nb, idx, c_me, c_ee, c_eo, c_oo, q):
+    """A block's means and precision blocks (cells ``c0`` to ``c0 + nb``, the last repeated to
+    fill the block), factors first and cells last; its orientations into ``q``."""
     a, P = me.shape[0], me.shape[1]
     for i in range(5):  # a part-filled block repeats its last cell
         for b in range(BLOCK):
@@ -151,7 +154,7 @@ def _load_block(me, mq, lee, leo, loo, index, c0, nb, idx, c_me, c_ee, c_eo, c_o
                     c_eo[p, i, j, b] = leo[i, j, p, idx[3, b]]
         for i in range(4):
             for b in range(BLOCK):
-                q[k, p, i, b] = mq[i, p, idx[1, b]]
+                q[p, i, b] = mq[i, p, idx[1, b]]
         for i in range(3):
             for j in range(3):
                 for b in range(BLOCK):
@@ -159,8 +162,8 @@ def _load_block(me, mq, lee, leo, loo, index, c0, nb, idx, c_me, c_ee, c_eo, c_o
 
 
 @helper
-def _eliminate(k, me, ee, eo, oo, L, inv, mu0, yT, avec, C, F, x, t):
-    """``_manifold_product.eliminate_euclidean`` for block ``k``: the Cholesky factor ``L`` of
+def _eliminate(me, ee, eo, oo, L, inv, mu0, yT, avec, C, F, x, t):
+    """``_manifold_product.eliminate_euclidean`` for a block: the Cholesky factor ``L`` of
     ``F = Σ_p Λ^p_ee`` (and its inverse diagonal), ``μ⁰``, ``y_pᵀ = (L⁻¹ Λ^p_eo)ᵀ``, ``a`` and
     ``C``; ``False`` where an ``F`` is not positive definite (``x``, ``t`` scratch)."""
     P, a = me.shape[0], me.shape[1]
@@ -181,79 +184,79 @@ def _eliminate(k, me, ee, eo, oo, L, inv, mu0, yT, avec, C, F, x, t):
             t[b] = F[j, j, b]
         for m in range(j):
             for b in range(BLOCK):
-                t[b] -= L[k, j, m, b] * L[k, j, m, b]
+                t[b] -= L[j, m, b] * L[j, m, b]
         for b in range(BLOCK):
             if not t[b] > 0:  # NaN fails too
                 return False
         for b in range(BLOCK):
-            L[k, j, j, b] = np.sqrt(t[b])
-            inv[k, j, b] = 1.0 / L[k, j, j, b]
+            L[j, j, b] = np.sqrt(t[b])
+            inv[j, b] = 1.0 / L[j, j, b]
         for i in range(j + 1, a):
             for b in range(BLOCK):
                 t[b] = F[i, j, b]
             for m in range(j):
                 for b in range(BLOCK):
-                    t[b] -= L[k, i, m, b] * L[k, j, m, b]
+                    t[b] -= L[i, m, b] * L[j, m, b]
             for b in range(BLOCK):
-                L[k, i, j, b] = t[b] * inv[k, j, b]
-    _forward(k, L, inv, x)
-    _back(k, L, inv, x)
+                L[i, j, b] = t[b] * inv[j, b]
+    _forward(L, inv, x)
+    _back(L, inv, x)
     for m in range(a):
         for b in range(BLOCK):
-            mu0[k, m, b] = x[m, b]
+            mu0[m, b] = x[m, b]
     for p in range(P):
         for j in range(3):
             for m in range(a):
                 for b in range(BLOCK):
                     x[m, b] = eo[p, m, j, b]
-            _forward(k, L, inv, x)
+            _forward(L, inv, x)
             for b in range(BLOCK):
                 t[b] = 0.0
             for m in range(a):
                 for b in range(BLOCK):
-                    yT[k, p, j, m, b] = x[m, b]
-                    t[b] += eo[p, m, j, b] * (me[p, m, b] - mu0[k, m, b])
+                    yT[p, j, m, b] = x[m, b]
+                    t[b] += eo[p, m, j, b] * (me[p, m, b] - mu0[m, b])
             for b in range(BLOCK):
-                avec[k, p, j, b] = t[b]
+                avec[p, j, b] = t[b]
     for p in range(P):
         for q in range(P):
             for i in range(3):
                 for j in range(3):
                     for b in range(BLOCK):
-                        C[k, p, q, i, j, b] = oo[p, i, j, b] if p == q else 0.0
+                        C[p, q, i, j, b] = oo[p, i, j, b] if p == q else 0.0
                     for m in range(a):
                         for b in range(BLOCK):
-                            C[k, p, q, i, j, b] -= yT[k, p, i, m, b] * yT[k, q, j, m, b]
+                            C[p, q, i, j, b] -= yT[p, i, m, b] * yT[q, j, m, b]
     return True
 
 
 @helper
-def _forward(k, L, inv, x):
-    """``x ← L⁻¹ x`` for each cell of block ``k``, ``L`` lower triangular with inverse diagonal
-    ``inv[k]``."""
+def _forward(L, inv, x):
+    """``x ← L⁻¹ x`` for each cell of a block, ``L`` lower triangular with inverse diagonal
+    ``inv``."""
     for i in range(x.shape[0]):
         for m in range(i):
             for b in range(BLOCK):
-                x[i, b] -= L[k, i, m, b] * x[m, b]
+                x[i, b] -= L[i, m, b] * x[m, b]
         for b in range(BLOCK):
-            x[i, b] *= inv[k, i, b]
+            x[i, b] *= inv[i, b]
 
 
 @helper
-def _back(k, L, inv, x):
-    """``x ← L⁻ᵀ x`` for each cell of block ``k``."""
+def _back(L, inv, x):
+    """``x ← L⁻ᵀ x`` for each cell of a block."""
     d = x.shape[0]
     for i in range(d - 1, -1, -1):
         for m in range(i + 1, d):
             for b in range(BLOCK):
-                x[i, b] -= L[k, m, i, b] * x[m, b]
+                x[i, b] -= L[m, i, b] * x[m, b]
         for b in range(BLOCK):
-            x[i, b] *= inv[k, i, b]
+            x[i, b] *= inv[i, b]
 
 
 @helper
-def _start(k, oo, q, mu):
-    """``μ`` of block ``k`` at the factor with the most precise weighted orientation,
+def _start(oo, q, mu):
+    """A block's ``μ`` at the factor with the most precise weighted orientation,
     ``argmax_p det Λ^p_oo`` (the first NaN, as NumPy's argmax)."""
     for b in range(BLOCK):
         start, best = 0, 0.0
@@ -265,17 +268,17 @@ def _start(k, oo, q, mu):
             if p == 0 or d > best:
                 start, best = p, d
         for i in range(4):
-            mu[k, i, b] = q[k, start, i, b]
+            mu[i, b] = q[start, i, b]
 
 
 @helper
-def _relative(k, mu, q, r, u, half, s):
+def _relative(mu, q, r, u, half, s):
     """``r_p = μ⁻¹ ⊗ q_p`` (``w >= 0``), their rotation vectors ``u_p``, half-angles and sines
-    (``_manifold_soa.rotation_vectors``) for the cells of block ``k``."""
-    for p in range(q.shape[1]):
+    (``_manifold_soa.rotation_vectors``) for the cells of a block."""
+    for p in range(q.shape[0]):
         for b in range(BLOCK):
-            mx, my, mz, mw = mu[k, 0, b], mu[k, 1, b], mu[k, 2, b], mu[k, 3, b]
-            qx, qy, qz, qw = q[k, p, 0, b], q[k, p, 1, b], q[k, p, 2, b], q[k, p, 3, b]
+            mx, my, mz, mw = mu[0, b], mu[1, b], mu[2, b], mu[3, b]
+            qx, qy, qz, qw = q[p, 0, b], q[p, 1, b], q[p, 2, b], q[p, 3, b]
             x = mw * qx + mz * qy - my * qz - mx * qw
             y = -mz * qx + mw * qy + mx * qz - my * qw
             z = my * qx - mx * qy + mw * qz - mz * qw
@@ -329,24 +332,22 @@ def _half_angle(s, w):
 
 
 @helper
-def _residual(k, mu, q, C, avec, r, u, half, s, v, eta):
+def _residual(mu, q, C, avec, r, u, half, s, v, eta):
     """``_manifold_product.orientation_residual`` at ``μ``: ``η = Σ_p R_p v_p`` with
     ``v_p = a_p + Σ_q C_pq u_q``, and :func:`_relative`'s parts."""
-    _relative(k, mu, q, r, u, half, s)
-    P = q.shape[1]
+    _relative(mu, q, r, u, half, s)
+    P = q.shape[0]
     for i in range(3):
         for b in range(BLOCK):
             eta[i, b] = 0.0
     for p in range(P):
         for i in range(3):
             for b in range(BLOCK):
-                v[p, i, b] = avec[k, p, i, b]
+                v[p, i, b] = avec[p, i, b]
             for m in range(P):
                 for b in range(BLOCK):
-                    t = v[p, i, b] + (
-                        C[k, p, m, i, 0, b] * u[m, 0, b] + C[k, p, m, i, 1, b] * u[m, 1, b]
-                    )
-                    v[p, i, b] = t + C[k, p, m, i, 2, b] * u[m, 2, b]
+                    t = v[p, i, b] + (C[p, m, i, 0, b] * u[m, 0, b] + C[p, m, i, 1, b] * u[m, 1, b])
+                    v[p, i, b] = t + C[p, m, i, 2, b] * u[m, 2, b]
         for b in range(BLOCK):
             # R_p v_p = v + c + r × c / (1 + w), c = r × v (_manifold_soa.rotate_half)
             x, y, z, w = r[p, 0, b], r[p, 1, b], r[p, 2, b], r[p, 3, b]
@@ -377,7 +378,7 @@ def _transports(r, R):
 
 
 @helper
-def _schur(k, R, C, T, S):
+def _schur(R, C, T, S):
     """``S = Σ_pq R_p C_pq R_qᵀ``, the orientation block's Schur complement of the precision
     transported by ``R`` (``T`` scratch)."""
     P = R.shape[0]
@@ -395,9 +396,9 @@ def _schur(k, R, C, T, S):
                 for j in range(3):
                     for b in range(BLOCK):
                         T[i, j, b] += (
-                            R[p, i, 0, b] * C[k, p, m, 0, j, b]
-                            + R[p, i, 1, b] * C[k, p, m, 1, j, b]
-                            + R[p, i, 2, b] * C[k, p, m, 2, j, b]
+                            R[p, i, 0, b] * C[p, m, 0, j, b]
+                            + R[p, i, 1, b] * C[p, m, 1, j, b]
+                            + R[p, i, 2, b] * C[p, m, 2, j, b]
                         )
         for i in range(3):
             for j in range(3):
@@ -410,7 +411,7 @@ def _schur(k, R, C, T, S):
 
 
 @helper
-def _jacobian(k, r, u, half, s, v, C, R, N, M, T, J):
+def _jacobian(r, u, half, s, v, C, R, N, M, T, J):
     """``_manifold_product.newton_jacobian``: ``J = Σ_p R_p (½ [v_p]x M_p - Σ_q C_pq N_q)``
     (``T`` scratch); ``R`` receives the transports."""
     P = r.shape[0]
@@ -444,9 +445,9 @@ def _jacobian(k, r, u, half, s, v, C, R, N, M, T, J):
                 for i in range(3):
                     for b in range(BLOCK):
                         T[i, j, b] -= (
-                            C[k, p, m, i, 0, b] * N[m, 0, j, b]
-                            + C[k, p, m, i, 1, b] * N[m, 1, j, b]
-                            + C[k, p, m, i, 2, b] * N[m, 2, j, b]
+                            C[p, m, i, 0, b] * N[m, 0, j, b]
+                            + C[p, m, i, 1, b] * N[m, 1, j, b]
+                            + C[p, m, i, 2, b] * N[m, 2, j, b]
                         )
         for i in range(3):
             for j in range(3):
@@ -476,13 +477,13 @@ def _poly_skew(u, p, b, theta2, c0, c1, c2, out):
 
 
 @helper
-def _step(k, G, eta, step, largest):
-    """``step = G η`` for the cells of block ``k``; the largest of ``largest`` and their
+def _step(G, eta, step, largest):
+    """``step = G η`` for the cells of a block; the largest of ``largest`` and their
     entries' magnitudes (a NaN stays, as in NumPy's max)."""
     for b in range(BLOCK):
         e0, e1, e2 = eta[0, b], eta[1, b], eta[2, b]
         for i in range(3):
-            step[i, b] = G[k, i, 0, b] * e0 + G[k, i, 1, b] * e1 + G[k, i, 2, b] * e2
+            step[i, b] = G[i, 0, b] * e0 + G[i, 1, b] * e1 + G[i, 2, b] * e2
     for b in range(BLOCK):
         for i in range(3):
             size = abs(step[i, b])
@@ -492,8 +493,8 @@ def _step(k, G, eta, step, largest):
 
 
 @helper
-def _times_exp(k, mu, step, theta, sin, cos):
-    """``μ ← μ ⊗ exp(step)`` for the cells of block ``k`` (``theta``, ``sin``, ``cos``
+def _times_exp(mu, step, theta, sin, cos):
+    """``μ ← μ ⊗ exp(step)`` for the cells of a block (``theta``, ``sin``, ``cos``
     scratch)."""
     for b in range(BLOCK):
         theta[b] = np.sqrt(
@@ -504,43 +505,43 @@ def _times_exp(k, mu, step, theta, sin, cos):
     for b in range(BLOCK):
         f = sin[b] / max(theta[b], 1e-300)  # step = 0: any factor
         ex, ey, ez, ew = step[0, b] * f, step[1, b] * f, step[2, b] * f, cos[b]
-        x, y, z, w = mu[k, 0, b], mu[k, 1, b], mu[k, 2, b], mu[k, 3, b]
-        mu[k, 0, b] = w * ex - z * ey + y * ez + x * ew
-        mu[k, 1, b] = z * ex + w * ey - x * ez + y * ew
-        mu[k, 2, b] = -y * ex + x * ey + w * ez + z * ew
-        mu[k, 3, b] = -x * ex - y * ey - z * ez + w * ew
+        x, y, z, w = mu[0, b], mu[1, b], mu[2, b], mu[3, b]
+        mu[0, b] = w * ex - z * ey + y * ez + x * ew
+        mu[1, b] = z * ex + w * ey - x * ez + y * ew
+        mu[2, b] = -y * ex + x * ey + w * ez + z * ew
+        mu[3, b] = -x * ex - y * ey - z * ez + w * ew
 
 
 @helper
-def _euclidean_mean(k, L, inv, mu0, yT, u, x):
-    """``μ_e = μ⁰ + L⁻ᵀ Σ_p y_p u_p`` for the cells of block ``k`` into ``x``."""
-    P, a = yT.shape[1], yT.shape[3]
+def _euclidean_mean(L, inv, mu0, yT, u, x):
+    """``μ_e = μ⁰ + L⁻ᵀ Σ_p y_p u_p`` for the cells of a block into ``x``."""
+    P, a = yT.shape[0], yT.shape[2]
     for m in range(a):
         for b in range(BLOCK):
             x[m, b] = 0.0
         for p in range(P):
             for b in range(BLOCK):
                 x[m, b] += (
-                    yT[k, p, 0, m, b] * u[p, 0, b]
-                    + yT[k, p, 1, m, b] * u[p, 1, b]
-                    + yT[k, p, 2, m, b] * u[p, 2, b]
+                    yT[p, 0, m, b] * u[p, 0, b]
+                    + yT[p, 1, m, b] * u[p, 1, b]
+                    + yT[p, 2, m, b] * u[p, 2, b]
                 )
-    _back(k, L, inv, x)
+    _back(L, inv, x)
     for m in range(a):
         for b in range(BLOCK):
-            x[m, b] += mu0[k, m, b]
+            x[m, b] += mu0[m, b]
 
 
 @helper
-def _covariance(k, nb, c0, L, inv, yT, r, C, R, T, S, G, x, H, X, W, t, cov):
-    """Block ``k``'s covariances, the inverse of the transported precision at the result through
+def _covariance(nb, c0, L, inv, yT, r, C, R, T, S, G, x, H, X, W, t, cov):
+    """A block's covariances, the inverse of the transported precision at the result through
     its Schur complement, symmetrised, into ``cov[:, :, c0:c0 + nb]`` (``r`` the relative
-    rotations at the result; ``G[k]`` receives the orientation block; ``T``, ``S``, ``x``,
+    rotations at the result; ``G`` receives the orientation block; ``T``, ``S``, ``x``,
     ``H``, ``X``, ``W``, ``t`` scratch)."""
-    P, a = yT.shape[1], yT.shape[3]
+    P, a = yT.shape[0], yT.shape[2]
     _transports(r, R)
-    _schur(k, R, C, T, S)
-    _inverse3(S, G, k, 1.0)  # the orientation block
+    _schur(R, C, T, S)
+    _inverse3(S, G, 1.0)  # the orientation block
     for i in range(3):  # column i of H = F⁻¹ Σ_p Λ^p_eo R_pᵀ = L⁻ᵀ Σ_p y_p R_pᵀ
         for m in range(a):
             for b in range(BLOCK):
@@ -548,10 +549,10 @@ def _covariance(k, nb, c0, L, inv, yT, r, C, R, T, S, G, x, H, X, W, t, cov):
             for p in range(P):
                 for b in range(BLOCK):
                     acc = x[m, b] + (
-                        yT[k, p, 0, m, b] * R[p, i, 0, b] + yT[k, p, 1, m, b] * R[p, i, 1, b]
+                        yT[p, 0, m, b] * R[p, i, 0, b] + yT[p, 1, m, b] * R[p, i, 1, b]
                     )
-                    x[m, b] = acc + yT[k, p, 2, m, b] * R[p, i, 2, b]
-        _back(k, L, inv, x)
+                    x[m, b] = acc + yT[p, 2, m, b] * R[p, i, 2, b]
+        _back(L, inv, x)
         for m in range(a):
             for b in range(BLOCK):
                 H[m, i, b] = x[m, b]
@@ -559,7 +560,7 @@ def _covariance(k, nb, c0, L, inv, yT, r, C, R, T, S, G, x, H, X, W, t, cov):
         for m in range(a):
             for b in range(BLOCK):
                 x[m, b] = 1.0 if m == j else 0.0
-        _forward(k, L, inv, x)
+        _forward(L, inv, x)
         for m in range(a):
             for b in range(BLOCK):
                 W[m, j, b] = x[m, b]
@@ -567,9 +568,7 @@ def _covariance(k, nb, c0, L, inv, yT, r, C, R, T, S, G, x, H, X, W, t, cov):
         for i in range(3):
             for b in range(nb):
                 X[m, i, b] = -(
-                    H[m, 0, b] * G[k, 0, i, b]
-                    + H[m, 1, b] * G[k, 1, i, b]
-                    + H[m, 2, b] * G[k, 2, i, b]
+                    H[m, 0, b] * G[0, i, b] + H[m, 1, b] * G[1, i, b] + H[m, 2, b] * G[2, i, b]
                 )
                 cov[m, a + i, c0 + b] = X[m, i, b]
                 cov[a + i, m, c0 + b] = X[m, i, b]
@@ -590,7 +589,7 @@ def _covariance(k, nb, c0, L, inv, yT, r, C, R, T, S, G, x, H, X, W, t, cov):
     for i in range(3):
         for j in range(3):
             for b in range(nb):
-                cov[a + i, a + j, c0 + b] = 0.5 * (G[k, i, j, b] + G[k, j, i, b])
+                cov[a + i, a + j, c0 + b] = 0.5 * (G[i, j, b] + G[j, i, b])
 
 
 @helper
@@ -615,8 +614,8 @@ def _det3(M, p, b):
 
 
 @helper
-def _inverse3(M, out, k, sign):
-    """``out[k] = sign · M⁻¹`` for each 3 x 3 matrix ``M[:, :, b]``, by the adjugate."""
+def _inverse3(M, out, sign):
+    """``out = sign · M⁻¹`` for each 3 x 3 matrix ``M[:, :, b]``, by the adjugate."""
     for b in range(BLOCK):
         a00 = M[1, 1, b] * M[2, 2, b] - M[1, 2, b] * M[2, 1, b]
         a01 = M[0, 2, b] * M[2, 1, b] - M[0, 1, b] * M[2, 2, b]
@@ -628,6 +627,6 @@ def _inverse3(M, out, k, sign):
         a21 = M[0, 1, b] * M[2, 0, b] - M[0, 0, b] * M[2, 1, b]
         a22 = M[0, 0, b] * M[1, 1, b] - M[0, 1, b] * M[1, 0, b]
         f = sign / (M[0, 0, b] * a00 + M[0, 1, b] * a10 + M[0, 2, b] * a20)
-        out[k, 0, 0, b], out[k, 0, 1, b], out[k, 0, 2, b] = a00 * f, a01 * f, a02 * f
-        out[k, 1, 0, b], out[k, 1, 1, b], out[k, 1, 2, b] = a10 * f, a11 * f, a12 * f
-        out[k, 2, 0, b], out[k, 2, 1, b], out[k, 2, 2, b] = a20 * f, a21 * f, a22 * f
+        out[0, 0, b], out[0, 1, b], out[0, 2, b] = a00 * f, a01 * f, a02 * f
+        out[1, 0, b], out[1, 1, b], out[1, 2, b] = a10 * f, a11 * f, a12 * f
+        out[2, 0, b], out[2, 1, b], out[2, 2, b] = a20 * f, a21 * f, a22 * f
