@@ -78,8 +78,10 @@ class PoseLayout:
     def join_state(self, e, q):
         """States ``(..., n_features)`` from Euclidean features and quaternions."""
         X = np.empty(e.shape[:-1] + (self.n_features,))
-        X[..., self.eucl] = e
-        X[..., self.quat] = q
+        k = self.start  # the Euclidean columns: those before the quaternion and after it
+        X[..., :k] = e[..., :k]
+        X[..., k : k + 4] = q
+        X[..., k + 4 :] = e[..., k:]
         return X
 
     def means_to_user(self, means_e, means_q):

@@ -24,9 +24,9 @@ class PoseProductFusion:
             "means_q": means_q,
             "precisions": prec,
             "times": times,
-            # What move takes as it is: [t, e] rows of the precisions, the time means
-            # (P, K, 1, 1) and the rotation blocks (3, 3, P, K, 1, 1), entries first.
-            "prec_rows": np.ascontiguousarray(prec[..., :a, :]),
+            # What move takes as it is: [t, e] rows of the precisions (P, K, a, D), the time
+            # means (P, K, 1, 1) and the rotation blocks (3, 3, P, K, 1, 1), entries first.
+            "prec_rows": np.ascontiguousarray(np.swapaxes(prec[..., :a, :], 0, 1)),
             "time_means": np.swapaxes(means_e[..., 0], 0, 1)[..., None, None].copy(),
             "prec_oo": np.ascontiguousarray(prec[..., a:, a:].transpose(2, 3, 1, 0))[
                 ..., None, None
@@ -44,25 +44,30 @@ class PoseProductFusion:
         ``(a, 3, P, K, Q, S)``, ``(3, 3, P, K, 1, 1)`` (``a = 1 + e``).
 
         With ``M = diag(1, B)`` on ``[t, e]``, the precision ``diag(M, I3)ᵀ Λ diag(M, I3)``
-        (body-frame tangents: the rotation block is unchanged): two contractions over every
-        component and frame at once, as are the means ``[t, A m + b]`` and ``q_A ⊗ μ``.
+        (body-frame tangents: the rotation block is unchanged): two matrix products over every
+        query, component and frame at once; contractions for the means ``[t, A m + b]`` and
+        ``q_A ⊗ μ``.
         """
         means_e, means_q = state["means_e"], state["means_q"]
         a = means_e.shape[-1]
         Q, S, P = A.shape[:3]
         K = means_e.shape[0]
         B = np.linalg.inv(A) if B is None else B
-        M = np.zeros((Q, S, P, a, a))
+        M = np.zeros((Q, S, P, 1, a, a))  # one per component
         M[..., 0, 0] = 1.0
-        M[..., 1:, 1:] = B
-        X = np.einsum("qspji,kpjl->ilpkqs", M, state["prec_rows"])  # Mᵀ Λ_e·, (a, D, P, K, Q, S)
-        L_ee = np.einsum("ilpkqs,qsplm->impkqs", X[:, :a], M)
+        M[..., 1:, 1:] = B[:, :, :, None]
+        # Matrix products per query, frame and component, (Q, S, P, K, a, .); then entries first
+        # (a, ., P, K, Q, S), contiguous as the compiled product takes them.
+        X = np.swapaxes(M, -1, -2) @ state["prec_rows"]  # Mᵀ Λ_e·
+        first = (4, 5, 2, 3, 0, 1)
+        L_ee = np.ascontiguousarray((X[..., :a] @ M).transpose(first))
+        L_eo = np.ascontiguousarray(X[..., a:].transpose(first))
         me = np.empty((a, P, K, Q, S))
         me[0] = state["time_means"]
         me[1:] = np.einsum("qspij,kpj->ipkqs", A, means_e[..., 1:])
         me[1:] += b.transpose(3, 2, 0, 1)[:, :, None]
         mq = np.einsum("qspij,kpj->ipkqs", _left_matrix(qA), means_q)
-        return me, mq, L_ee, X[:, a:], state["prec_oo"]
+        return me, mq, L_ee, L_eo, state["prec_oo"]
 
     def products(self, moved, weights):
         """The weighted products over frames of the moved components, entries first: means

@@ -108,3 +108,16 @@ def test_products_reusing_a_kept_index_repeat_the_first_one(monkeypatch):
     for a, b, c, d in zip(first, second, uncached, twin, strict=True):
         assert np.array_equal(a, b) and np.array_equal(a, c)
         assert np.abs(a - d).max() < 1e-10 * max(1.0, np.abs(d).max())
+
+
+@pytest.mark.parametrize("start", [0, 3, 5])
+def test_join_state_puts_each_column_where_the_layout_says(start):
+    """The quaternion columns first, inside or last: ``join_state`` is ``split_state``'s
+    inverse and places the Euclidean features in column order around the quaternion."""
+    from sklearn_tpgmr._pose_em import PoseLayout
+
+    layout = PoseLayout(start, 9)
+    X = np.random.default_rng(start).normal(size=(2, 6, 9))
+    e, q = layout.split_state(X)
+    assert np.array_equal(layout.join_state(e, q), X)
+    assert np.array_equal(e, X[..., np.setdiff1d(np.arange(9), start + np.arange(4))])
