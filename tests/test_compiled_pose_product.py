@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 from _pose_factors import pose_factors
+from scipy.spatial.transform import Rotation
 
 from benchmarks.reference_pose import pose_product
 from sklearn_tpgmr import TPGMR, AlphaTPGMR, _compiled
@@ -155,6 +156,48 @@ def test_the_vectorised_half_angle_is_arctan2_to_an_ulp():
     assert _half_angle(0.0, 0.0) == 0.0 and _half_angle(0.0, 1.0) == 0.0
     assert _half_angle(1.0, 0.0) == np.pi / 2
     assert np.isnan(_half_angle(np.nan, 1.0)) and np.isnan(_half_angle(1.0, np.nan))
+
+
+def test_the_vectorised_sine_and_cosine_are_the_c_librarys_to_two_ulps():
+    """The kernel's branch-free ``(sin x, cos x)`` of half step lengths, on every octant of its
+    reduction: within 2 ulps of the C library's, 2.3e-16 absolute where the value crosses zero;
+    beyond its range or NaN the kernel takes the C library's (tested end to end above)."""
+    from sklearn_tpgmr._compiled.pose_product import _sin_cos
+
+    rng = np.random.default_rng(12)
+    x = np.r_[
+        np.linspace(0.0, 8.0, 4001),
+        rng.uniform(0.0, 1e5, 2000),
+        10.0 ** -rng.uniform(0, 300, 300),
+        np.arange(64) * np.pi / 4,  # the octants' edges
+    ]
+    ours = np.array([_sin_cos(v) for v in x])
+    libm = np.array([(math.sin(v), math.cos(v)) for v in x])
+    err = np.abs(ours - libm)
+    assert (err <= np.maximum(2 * np.spacing(np.abs(libm)), 2.3e-16)).all()
+    near = x < 1.5  # half of most steps, away from cos x = 0
+    assert (err[near] <= 2 * np.spacing(np.abs(libm[near]))).all()
+    assert _sin_cos(0.0) == (0.0, 1.0)
+
+
+def test_the_kernels_step_is_the_exponential_map_at_any_length():
+    """``μ ⊗ exp(step)`` of the kernel (its own sine and cosine up to 1e5 rad, the C library's
+    beyond, a NaN kept) against SciPy's rotation vectors."""
+    from sklearn_tpgmr._compiled.pose_product import BLOCK, _times_exp
+
+    rng = np.random.default_rng(13)
+    mu = Rotation.random(BLOCK, random_state=rng).as_quat().T.copy()
+    step = rng.normal(size=(3, BLOCK))
+    step *= np.r_[0.0, 1e-9, np.linspace(1e-3, 3.0, BLOCK - 5), 9e4, 2e5, np.nan] / np.linalg.norm(
+        step, axis=0
+    )
+    expected = (Rotation.from_quat(mu.T) * Rotation.from_rotvec(np.nan_to_num(step.T))).as_quat()
+    out = mu.copy()
+    _times_exp(out, step, *np.empty((3, BLOCK)))
+    assert np.isnan(out[:, -1]).all() and not np.isnan(out[:, :-1]).any()
+    dots = np.abs(np.sum(out[:, :-1] * expected[:-1].T, axis=0))
+    np.testing.assert_allclose(dots, 1.0, rtol=0, atol=1e-12)  # the same rotation, either sign
+    assert np.abs(out[:, 0] - mu[:, 0]).max() == 0.0  # a zero step changes nothing
 
 
 def test_the_sign_of_a_factor_changes_nothing():

@@ -21,9 +21,9 @@ same in every cell. So the cells go in blocks of :data:`BLOCK`, every array of t
 scratch has the block's cells last, and every helper's innermost loop runs over them, branch-free
 (selects, not ``if``), which the compiler turns into SIMD instructions. A part-filled last block
 repeats its last cell, so that every loop runs :data:`BLOCK` cells, a count known when compiling
-(no remainder loops: a quarter less compile time). ``sin`` and ``cos`` have no vector form here
-(no SVML), so they run in a loop of their own; ``arctan2`` is a branch-free rational function
-(:func:`_half_angle`, within an ulp). Otherwise the operations are those of the per-cell kernel
+(no remainder loops: a quarter less compile time). ``arctan2``, ``sin`` and ``cos`` have no vector
+form here (no SVML): they are branch-free rational functions and polynomials (:func:`_half_angle`,
+:func:`_sin_cos`, within an ulp or two). Otherwise the operations are those of the per-cell kernel
 this one replaced, in the same order: the results differ from its by the half-angles' ulps
 (measured: 1.3e-16 on the pick task). The helpers are compiled without reference counting
 (:func:`~sklearn_tpgmr._compiled.helper`).
@@ -500,8 +500,11 @@ def _times_exp(mu, step, theta, sin, cos):
         theta[b] = np.sqrt(
             step[0, b] * step[0, b] + step[1, b] * step[1, b] + step[2, b] * step[2, b]
         )
-    for b in range(BLOCK):  # no vector sin and cos: a loop of their own
-        sin[b], cos[b] = np.sin(0.5 * theta[b]), np.cos(0.5 * theta[b])
+    for b in range(BLOCK):
+        sin[b], cos[b] = _sin_cos(0.5 * theta[b])
+    for b in range(BLOCK):  # far out or not finite: the C library's (a loop of its own)
+        if not 0.5 * theta[b] <= _SIN_COS_RANGE:
+            sin[b], cos[b] = np.sin(0.5 * theta[b]), np.cos(0.5 * theta[b])
     for b in range(BLOCK):
         f = sin[b] / max(theta[b], 1e-300)  # step = 0: any factor
         ex, ey, ez, ew = step[0, b] * f, step[1, b] * f, step[2, b] * f, cos[b]
@@ -510,6 +513,51 @@ def _times_exp(mu, step, theta, sin, cos):
         mu[1, b] = z * ex + w * ey - x * ez + y * ew
         mu[2, b] = -y * ex + x * ey + w * ez + z * ew
         mu[3, b] = -x * ex - y * ey - z * ez + w * ew
+
+
+# Cephes' sine and cosine (Moshier) on [-π/4, π/4]: x + x³ P(x²) and 1 - x²/2 + x⁴ Q(x²), after
+# x - jπ/4 in three parts (exact for the x below).
+_SIN_P = (
+    1.58962301576546568060e-10,
+    -2.50507477628578072866e-8,
+    2.75573136213857245213e-6,
+    -1.98412698295895385996e-4,
+    8.33333333332211858878e-3,
+    -1.66666666666666307295e-1,
+)
+_COS_Q = (
+    -1.13585365213876817300e-11,
+    2.08757008419747316778e-9,
+    -2.75573141792967388112e-7,
+    2.48015872888517045348e-5,
+    -1.38888888888730564116e-3,
+    4.16666666666665929218e-2,
+)
+_PI_4 = (7.85398125648498535156e-1, 3.77489470793079817668e-8, 2.69515142907905952645e-15)
+_SIN_COS_RANGE = 1e5  # beyond (or NaN): the C library's
+
+
+@helper
+def _sin_cos(x):
+    """``(sin x, cos x)`` for ``0 <= x <= 1e5`` to an ulp, branch-free so that a loop over
+    cells vectorises (no vector ``sin`` or ``cos`` here; the C library's were a tenth of the
+    kernel): ``x`` reduced by the even multiple ``j`` of π/4 nearest, the octant picking the
+    polynomial and the sign (Cephes' ``sin`` and ``cos``)."""
+    x = x if x <= _SIN_COS_RANGE else 0.0  # (the caller's; no NaN to convert to an integer)
+    y = np.floor(x / 7.85398163397448309616e-1)
+    j = int(y)
+    odd = j & 1
+    j, y = (j + odd) & 7, y + odd
+    z = ((x - y * _PI_4[0]) - y * _PI_4[1]) - y * _PI_4[2]
+    zz = z * z
+    ps = ((((_SIN_P[0] * zz + _SIN_P[1]) * zz + _SIN_P[2]) * zz + _SIN_P[3]) * zz + _SIN_P[4]) * zz
+    ps = z + z * zz * (ps + _SIN_P[5])
+    pc = ((((_COS_Q[0] * zz + _COS_Q[1]) * zz + _COS_Q[2]) * zz + _COS_Q[3]) * zz + _COS_Q[4]) * zz
+    pc = (1.0 - 0.5 * zz) + zz * zz * (pc + _COS_Q[5])
+    swap = j == 2 or j == 6  # the octants where sine and cosine trade polynomials
+    sin = pc if swap else ps
+    cos = ps if swap else pc
+    return (-sin if j >= 4 else sin), (-cos if j == 2 or j == 4 else cos)
 
 
 @helper
