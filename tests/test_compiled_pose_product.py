@@ -138,7 +138,7 @@ def test_a_nan_orientation_precision_in_one_cell_gives_the_twins_nans(monkeypatc
 def test_the_vectorised_half_angle_is_arctan2_to_an_ulp():
     """The kernel's branch-free ``arctan2(s, w)`` for ``s, w >= 0`` (half-angles of rotations)
     against the C library's, on every branch of its range reduction and at both ends."""
-    from sklearn_tpgmr._compiled.pose_product import _half_angle
+    from sklearn_tpgmr._compiled.branch_free import half_angle as _half_angle
 
     rng = np.random.default_rng(11)
     angle = np.r_[
@@ -162,7 +162,7 @@ def test_the_vectorised_sine_and_cosine_are_the_c_librarys_to_two_ulps():
     """The kernel's branch-free ``(sin x, cos x)`` of half step lengths, on every octant of its
     reduction: within 2 ulps of the C library's, 2.3e-16 absolute where the value crosses zero;
     beyond its range or NaN the kernel takes the C library's (tested end to end above)."""
-    from sklearn_tpgmr._compiled.pose_product import _sin_cos
+    from sklearn_tpgmr._compiled.branch_free import sin_cos as _sin_cos
 
     rng = np.random.default_rng(12)
     x = np.r_[

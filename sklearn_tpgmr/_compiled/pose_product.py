@@ -22,16 +22,17 @@ scratch has the block's cells last, and every helper's innermost loop runs over 
 (selects, not ``if``), which the compiler turns into SIMD instructions. A part-filled last block
 repeats its last cell, so that every loop runs :data:`BLOCK` cells, a count known when compiling
 (no remainder loops: a quarter less compile time). ``arctan2``, ``sin`` and ``cos`` have no vector
-form here (no SVML): they are branch-free rational functions and polynomials (:func:`_half_angle`,
-:func:`_sin_cos`, within an ulp or two). Otherwise the operations are those of the per-cell kernel
-this one replaced, in the same order: the results differ from its by the half-angles' ulps
-(measured: 1.3e-16 on the pick task). The helpers are compiled without reference counting
+form here (no SVML); :mod:`~sklearn_tpgmr._compiled.branch_free` has them as branch-free
+arithmetic, within an ulp or two. Otherwise the operations are those of the per-cell kernel this
+one replaced, in the same order: the results differ from its by those ulps (measured: 3e-16 on
+the pick task). The helpers are compiled without reference counting
 (:func:`~sklearn_tpgmr._compiled.helper`).
 """
 
 import numpy as np
 
 from . import helper, jit
+from .branch_free import SIN_COS_RANGE, half_angle, sin_cos
 
 BLOCK = 64  # cells per block: long enough loops for SIMD, a block's scratch in the L1/L2 cache
 
@@ -179,26 +180,8 @@ def _eliminate(me, ee, eo, oo, L, inv, mu0, yT, avec, C, F, x, t):
                 for b in range(BLOCK):
                     F[i, j, b] += ee[p, i, j, b]
                     x[i, b] += ee[p, i, j, b] * me[p, j, b]
-    for j in range(a):  # Cholesky
-        for b in range(BLOCK):
-            t[b] = F[j, j, b]
-        for m in range(j):
-            for b in range(BLOCK):
-                t[b] -= L[j, m, b] * L[j, m, b]
-        for b in range(BLOCK):
-            if not t[b] > 0:  # NaN fails too
-                return False
-        for b in range(BLOCK):
-            L[j, j, b] = np.sqrt(t[b])
-            inv[j, b] = 1.0 / L[j, j, b]
-        for i in range(j + 1, a):
-            for b in range(BLOCK):
-                t[b] = F[i, j, b]
-            for m in range(j):
-                for b in range(BLOCK):
-                    t[b] -= L[i, m, b] * L[j, m, b]
-            for b in range(BLOCK):
-                L[i, j, b] = t[b] * inv[j, b]
+    if not _cholesky(F, L, inv, t):
+        return False
     _forward(L, inv, x)
     _back(L, inv, x)
     for m in range(a):
@@ -218,6 +201,42 @@ def _eliminate(me, ee, eo, oo, L, inv, mu0, yT, avec, C, F, x, t):
                     t[b] += eo[p, m, j, b] * (me[p, m, b] - mu0[m, b])
             for b in range(BLOCK):
                 avec[p, j, b] = t[b]
+    _couplings(oo, yT, C)
+    return True
+
+
+@helper
+def _cholesky(F, L, inv, t):
+    """The lower Cholesky factors ``L`` of a block's ``F`` and their inverse diagonals; ``False``
+    where an ``F`` is not positive definite (``t`` scratch)."""
+    a = F.shape[0]
+    for j in range(a):
+        for b in range(BLOCK):
+            t[b] = F[j, j, b]
+        for m in range(j):
+            for b in range(BLOCK):
+                t[b] -= L[j, m, b] * L[j, m, b]
+        for b in range(BLOCK):
+            if not t[b] > 0:  # NaN fails too
+                return False
+        for b in range(BLOCK):
+            L[j, j, b] = np.sqrt(t[b])
+            inv[j, b] = 1.0 / L[j, j, b]
+        for i in range(j + 1, a):
+            for b in range(BLOCK):
+                t[b] = F[i, j, b]
+            for m in range(j):
+                for b in range(BLOCK):
+                    t[b] -= L[i, m, b] * L[j, m, b]
+            for b in range(BLOCK):
+                L[i, j, b] = t[b] * inv[j, b]
+    return True
+
+
+@helper
+def _couplings(oo, yT, C):
+    """``C_pq = δ_pq Λ^p_oo - y_pᵀ y_q``, the orientation blocks left by the elimination."""
+    P, a = yT.shape[0], yT.shape[2]
     for p in range(P):
         for q in range(P):
             for i in range(3):
@@ -227,7 +246,6 @@ def _eliminate(me, ee, eo, oo, L, inv, mu0, yT, avec, C, F, x, t):
                     for m in range(a):
                         for b in range(BLOCK):
                             C[p, q, i, j, b] -= yT[p, i, m, b] * yT[q, j, m, b]
-    return True
 
 
 @helper
@@ -287,48 +305,9 @@ def _relative(mu, q, r, u, half, s):
             x, y, z, w = sign * x, sign * y, sign * z, sign * w
             r[p, 0, b], r[p, 1, b], r[p, 2, b], r[p, 3, b] = x, y, z, w
             s[p, b] = np.sqrt(x * x + y * y + z * z)
-            half[p, b] = _half_angle(s[p, b], w)
+            half[p, b] = half_angle(s[p, b], w)
             f = 2.0 * half[p, b] / max(s[p, b], 1e-300)
             u[p, 0, b], u[p, 1, b], u[p, 2, b] = r[p, 0, b] * f, r[p, 1, b] * f, r[p, 2, b] * f
-
-
-# Cephes' arctangent (Moshier), ``atan(t) = t + t³ P(t²) / Q(t²)`` for ``|t| <= 0.66``.
-_ATAN_P = (
-    -8.750608600031904122785e-1,
-    -1.615753718733365076637e1,
-    -7.500855792314704667340e1,
-    -1.228866684490136173410e2,
-    -6.485021904942025371773e1,
-)
-_ATAN_Q = (
-    2.485846490142306297962e1,
-    1.650270098316988542046e2,
-    4.328810604912902668951e2,
-    4.853903996359136964868e2,
-    1.945506571482613964425e2,
-)
-_MOREBITS = 6.123233995736765886130e-17  # π/2 - float(π/2)
-_TAN_3PI_8 = 2.41421356237309504880
-
-
-@helper
-def _half_angle(s, w):
-    """``arctan2(s, w)`` for ``s, w >= 0`` to an ulp or two, branch-free so that a loop over
-    cells vectorises (there is no vector ``arctan2`` here, and the scalar one was 45 % of the
-    kernel): ``t = s / w`` reduced to ``|t| <= 0.66`` by ``atan t = π/2 - atan(1 / t)`` and
-    ``π/4 + atan((t - 1) / (t + 1))`` (Cephes' ``atan``). A NaN stays a NaN."""
-    large = s > _TAN_3PI_8 * w
-    small = s <= 0.66 * w
-    num = -w if large else (s if small else s - w)
-    den = s if large else (w if small else s + w)
-    base = np.pi / 2 if large else (0.0 if small else np.pi / 4)
-    extra = _MOREBITS if large else (0.0 if small else 0.5 * _MOREBITS)
-    t = num / (den if den > 0 else 1.0)  # s = w = 0: t = 0, the angle 0
-    z = t * t
-    p = (((_ATAN_P[0] * z + _ATAN_P[1]) * z + _ATAN_P[2]) * z + _ATAN_P[3]) * z + _ATAN_P[4]
-    q = ((((z + _ATAN_Q[0]) * z + _ATAN_Q[1]) * z + _ATAN_Q[2]) * z + _ATAN_Q[3]) * z
-    q += _ATAN_Q[4]
-    return base + ((t * (z * p / q) + t) + extra)
 
 
 @helper
@@ -501,9 +480,9 @@ def _times_exp(mu, step, theta, sin, cos):
             step[0, b] * step[0, b] + step[1, b] * step[1, b] + step[2, b] * step[2, b]
         )
     for b in range(BLOCK):
-        sin[b], cos[b] = _sin_cos(0.5 * theta[b])
+        sin[b], cos[b] = sin_cos(0.5 * theta[b])
     for b in range(BLOCK):  # far out or not finite: the C library's (a loop of its own)
-        if not 0.5 * theta[b] <= _SIN_COS_RANGE:
+        if not 0.5 * theta[b] <= SIN_COS_RANGE:
             sin[b], cos[b] = np.sin(0.5 * theta[b]), np.cos(0.5 * theta[b])
     for b in range(BLOCK):
         f = sin[b] / max(theta[b], 1e-300)  # step = 0: any factor
@@ -513,51 +492,6 @@ def _times_exp(mu, step, theta, sin, cos):
         mu[1, b] = z * ex + w * ey - x * ez + y * ew
         mu[2, b] = -y * ex + x * ey + w * ez + z * ew
         mu[3, b] = -x * ex - y * ey - z * ez + w * ew
-
-
-# Cephes' sine and cosine (Moshier) on [-π/4, π/4]: x + x³ P(x²) and 1 - x²/2 + x⁴ Q(x²), after
-# x - jπ/4 in three parts (exact for the x below).
-_SIN_P = (
-    1.58962301576546568060e-10,
-    -2.50507477628578072866e-8,
-    2.75573136213857245213e-6,
-    -1.98412698295895385996e-4,
-    8.33333333332211858878e-3,
-    -1.66666666666666307295e-1,
-)
-_COS_Q = (
-    -1.13585365213876817300e-11,
-    2.08757008419747316778e-9,
-    -2.75573141792967388112e-7,
-    2.48015872888517045348e-5,
-    -1.38888888888730564116e-3,
-    4.16666666666665929218e-2,
-)
-_PI_4 = (7.85398125648498535156e-1, 3.77489470793079817668e-8, 2.69515142907905952645e-15)
-_SIN_COS_RANGE = 1e5  # beyond (or NaN): the C library's
-
-
-@helper
-def _sin_cos(x):
-    """``(sin x, cos x)`` for ``0 <= x <= 1e5`` to an ulp, branch-free so that a loop over
-    cells vectorises (no vector ``sin`` or ``cos`` here; the C library's were a tenth of the
-    kernel): ``x`` reduced by the even multiple ``j`` of π/4 nearest, the octant picking the
-    polynomial and the sign (Cephes' ``sin`` and ``cos``)."""
-    x = x if x <= _SIN_COS_RANGE else 0.0  # (the caller's; no NaN to convert to an integer)
-    y = np.floor(x / 7.85398163397448309616e-1)
-    j = int(y)
-    odd = j & 1
-    j, y = (j + odd) & 7, y + odd
-    z = ((x - y * _PI_4[0]) - y * _PI_4[1]) - y * _PI_4[2]
-    zz = z * z
-    ps = ((((_SIN_P[0] * zz + _SIN_P[1]) * zz + _SIN_P[2]) * zz + _SIN_P[3]) * zz + _SIN_P[4]) * zz
-    ps = z + z * zz * (ps + _SIN_P[5])
-    pc = ((((_COS_Q[0] * zz + _COS_Q[1]) * zz + _COS_Q[2]) * zz + _COS_Q[3]) * zz + _COS_Q[4]) * zz
-    pc = (1.0 - 0.5 * zz) + zz * zz * (pc + _COS_Q[5])
-    swap = j == 2 or j == 6  # the octants where sine and cosine trade polynomials
-    sin = pc if swap else ps
-    cos = ps if swap else pc
-    return (-sin if j >= 4 else sin), (-cos if j == 2 or j == 4 else cos)
 
 
 @helper
