@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 from _pose_factors import pose_factors
+from _pose_models import pose_models
 from scipy.spatial.transform import Rotation
 
 from benchmarks.reference_pose import pose_product
-from sklearn_tpgmr import TPGMR, AlphaTPGMR, _compiled
+from sklearn_tpgmr import _compiled
 from sklearn_tpgmr._manifold_product import manifold_product, product_soa
 from sklearn_tpgmr.datasets import make_pick
 from sklearn_tpgmr.manifold import geodesic_angle
@@ -252,16 +253,7 @@ def pick():
     return make_pick(n_demos=6, n_steps=40, random_state=0)
 
 
-@pytest.mark.parametrize(
-    "model",
-    [
-        TPGMR(n_components=3, orientation=3),
-        TPGMR(n_components=3, orientation=3, fusion="gmr"),
-        AlphaTPGMR(n_components=3, orientation=3, gamma=-3.0, smoothing_window=5),
-        AlphaTPGMR(n_components=3, orientation=3, fusion="gmr", smoothing_window=5),
-    ],
-    ids=["tpgmr-product", "tpgmr-gmr", "alpha-product", "alpha-gmr"],
-)
+@pytest.mark.parametrize("model", pose_models())
 @pytest.mark.parametrize("n_queries", [1, 9])
 def test_pose_predictions_with_kernels_equal_the_numpy_ones(
     monkeypatch, kernel_calls, pick, model, n_queries

@@ -4,6 +4,7 @@ import pickle
 
 import numpy as np
 import pytest
+from _pose_models import pose_models
 from scipy.spatial.transform import Rotation
 
 from benchmarks.reference_pose import fit_pose_gmm, pose_gmr
@@ -72,16 +73,7 @@ def _move_world(X, frames, R, t):
     return X, frames
 
 
-@pytest.mark.parametrize(
-    "model",
-    [
-        TPGMR(n_components=3, orientation=3),
-        TPGMR(n_components=3, orientation=3, fusion="gmr"),
-        AlphaTPGMR(n_components=3, orientation=3, gamma=-3.0, smoothing_window=5),
-        AlphaTPGMR(n_components=3, orientation=3, fusion="gmr", smoothing_window=5),
-    ],
-    ids=["tpgmr-product", "tpgmr-gmr", "alpha-product", "alpha-gmr-auto"],
-)
+@pytest.mark.parametrize("model", pose_models())
 def test_a_rigid_motion_of_the_world_moves_every_prediction(pick, model):
     rng = np.random.default_rng(1)
     R, t = _rigid_motion(rng)
