@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from _pose_factors import pose_factors
+from _pose_factors import assert_matches_the_reference, pose_factors
 from _pose_models import pose_models
 from scipy.spatial.transform import Rotation
 
@@ -48,23 +48,17 @@ def test_kernel_equals_the_numpy_twin_and_the_per_cell_reference(
     monkeypatch, kernel_calls, a, n_frames, n_cells
 ):
     rng = np.random.default_rng(100 * a + 10 * n_frames + n_cells)
-    means_e, quats, prec, weights = pose_factors(rng, n_cells, n_frames, a)
-    mu_e, mu_q, cov = manifold_product(means_e, quats, prec, weights)
-    np_e, np_q, np_cov = _numpy(monkeypatch, manifold_product, means_e, quats, prec, weights)
-    assert kernel_calls == [n_cells]  # the kernel ran, the twin did not reach it
+    factors = pose_factors(rng, n_cells, n_frames, a)
+    mu_e, mu_q, cov = assert_matches_the_reference(manifold_product, factors)
+    np_e, np_q, np_cov = _numpy(monkeypatch, manifold_product, *factors)
+    # The kernel ran (with and without covariances); the twin did not reach it.
+    assert kernel_calls == [n_cells, n_cells]
     # The same iteration (every cell until the batch's largest step is small): rounding apart
     # (measured: 1.4e-15).
     assert np.abs(mu_e - np_e).max() < 1e-12 * max(1.0, np.abs(np_e).max())
     assert np.abs(mu_q - np_q).max() < 1e-12
     assert np.abs(cov - np_cov).max() < 1e-12 * np.abs(np_cov).max()
     np.testing.assert_allclose(np.linalg.norm(mu_q, axis=-1), 1.0, rtol=0, atol=1e-14)
-    ref_e, ref_q, ref_cov = pose_product(means_e, quats, prec, weights)
-    # The reference stops on its own steps at 1e-12 rad; slow cells then lie ~1e-11 away.
-    assert np.abs(mu_e - ref_e).max() < 1e-10
-    assert geodesic_angle(mu_q, ref_q).max() < 1e-10
-    assert np.abs(cov - ref_cov).max() < 1e-10 * np.abs(ref_cov).max()
-    e2, q2, none = manifold_product(means_e, quats, prec, weights, return_cov=False)
-    assert none is None and np.array_equal(e2, mu_e) and np.array_equal(q2, mu_q)
 
 
 def _block():

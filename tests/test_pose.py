@@ -309,23 +309,13 @@ def test_manifold_product_is_the_per_cell_gauss_newton(n_frames):
     """The entry-by-entry product (Euclidean block eliminated, Schur complement kept once steps
     are small) against benchmarks/reference_pose.py's Gauss-Newton, one cell at a time, on
     orientations around half a turn and elsewhere, either sign, position-orientation coupling."""
-    from _pose_factors import pose_factors
+    from _pose_factors import assert_matches_the_reference, pose_factors
 
-    from benchmarks.reference_pose import pose_product
     from sklearn_tpgmr._pose_fusion import manifold_product
 
     rng = np.random.default_rng(11)
-    means_e, quats, prec, weights = pose_factors(rng, 24, n_frames, 4, zero_weights=False)
-    mu_e, mu_q, cov = manifold_product(means_e, quats, prec, weights)
-    ref_e, ref_q, ref_cov = pose_product(means_e, quats, prec, weights)
-    # Both stop once the largest step of their batch is below 1e-12 rad; the slowest cells
-    # (a rate near one) are then up to ~1e-11 from the fixed point.
-    assert np.abs(mu_e - ref_e).max() < 1e-10
-    assert geodesic_angle(mu_q, ref_q).max() < 1e-10
-    assert np.abs(cov - ref_cov).max() < 1e-10 * np.abs(ref_cov).max()
-    # Without covariances, the same means.
-    e2, q2, none = manifold_product(means_e, quats, prec, weights, return_cov=False)
-    assert none is None and np.array_equal(e2, mu_e) and np.array_equal(q2, mu_q)
+    factors = pose_factors(rng, 24, n_frames, 4, zero_weights=False)
+    assert_matches_the_reference(manifold_product, factors)
 
 
 @pytest.mark.parametrize("fusion", ["product", "gmr"])
